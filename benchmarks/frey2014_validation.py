@@ -40,9 +40,16 @@ def _with(base: dict, **section_changes) -> dict:
 
 #: name -> (scene changes for Scene.replace, L/d or None for --length, seed or None for --seed, what it tests).
 #: "base" is the validation scene; the "none-*" variants change one more thing in the scene without side-wall
-#: friction, the one where the model transports, so that their effect can be measured.
+#: friction, the one where the model transports, so that their effect can be measured.  Since the random walk
+#: is in the scene (this session) every variant has it unless it says "walk-off".
 VARIANTS = {
-    "base": ({}, None, None, "the validation scene: smooth side walls (Dean), W = 6.5 mm, phi_max = 0.51"),
+    "base": ({}, None, None, "the validation scene: smooth side walls (Dean), W = 6.5 mm, phi_max = 0.51, "
+                             "the grains' random walk (eddy-turnover lifetime)"),
+    "walk-off": ({"fluid": {"turbulent_fluctuations": "none"}}, None, None, "no random walk (the scene before it)"),
+    "walk-local": ({"fluid": {"fluctuation_lifetime": "local"}}, None, None,
+                   "random walk with YADE's local lifetime 0.33 kappa z / u*"),
+    "walk-independent": ({"fluid": {"fluctuation_correlation": "independent"}}, None, None,
+                         "random walk with u' and v' independent"),
     "walls-none": (_NONE, None, None, "no side-wall friction on the fluid"),
     "walls-laminar": ({"fluid": {"side_wall_friction": "laminar"}}, None, None, "laminar side walls (the lower bound)"),
     "none-slab": (_with(_NONE, fluid={"channel_width": 0.0}), None, None,

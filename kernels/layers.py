@@ -32,6 +32,12 @@ smaller than the largest particle speed, so every contribution is at most
 ``pi / 4 * 2**40`` in magnitude (no int64 overflow below about 10**7 particles
 in one layer) and the scalings by powers of two are exact.
 
+Batched: :func:`batched_layer_kernel` builds the kernel that averages B
+scenes in one launch (an ensemble's), each particle into its own scene's
+rows of one accumulator, with its scene's bed, layers, diameter and scales;
+the per-particle code (:func:`add_particle_moments`) is the single-scene
+kernel's.
+
 Laws (``wp.func``) first, then loops (``wp.kernel``); this module imports only
 warp.
 """
@@ -72,6 +78,51 @@ def to_fixed_point(value: wp.float64) -> wp.int64:
     return wp.int64(wp.round(value))
 
 
+@wp.func
+def add_particle_moments(
+    centre_y: wp.float64,
+    u: wp.float64,
+    v: wp.float64,
+    bed_y: wp.float64,
+    layer_height: wp.float64,
+    layer_count: int,
+    diameter: wp.float64,
+    area_scale: wp.float64,
+    momentum_scale: wp.float64,
+    second_moment_scale: wp.float64,
+    moments: wp.array2d(dtype=wp.int64),
+    first_row: int,
+):
+    """Add one particle's disc area and velocity moments to the layers it cuts: rows
+    ``first_row + j`` of ``moments`` for its layers ``j`` (the arguments of :func:`accumulate_layer_moments`)."""
+    if not wp.isfinite(centre_y):
+        return  # the launcher's speed reduction reports non-finite input
+    half = wp.float64(0.5)
+    # Layer range touched by the disc, clamped in floating point first so that
+    # far-away particles cannot overflow the integer conversion.
+    last_layer = wp.float64(layer_count - 1)
+    first_f = wp.floor((centre_y - half * diameter - bed_y) / layer_height)
+    last_f = wp.floor((centre_y + half * diameter - bed_y) / layer_height)
+    if last_f < wp.float64(0.0) or first_f > last_layer:
+        return
+    first = int(wp.clamp(first_f, wp.float64(0.0), last_layer))
+    last = int(wp.clamp(last_f, wp.float64(0.0), last_layer))
+    # Faces are computed as bed_y + k * dy in every layer, so that the area
+    # above one layer's top line and below the next layer's bottom line are
+    # the same float and the layer areas telescope.
+    below = disc_area_below((bed_y + wp.float64(first) * layer_height - centre_y) / diameter)
+    for j in range(first, last + 1):
+        above = disc_area_below((bed_y + wp.float64(j + 1) * layer_height - centre_y) / diameter)
+        area = above - below
+        below = above
+        row = first_row + j
+        wp.atomic_add(moments, row, 0, to_fixed_point(area_scale * area))
+        wp.atomic_add(moments, row, 1, to_fixed_point(momentum_scale * area * u))
+        wp.atomic_add(moments, row, 2, to_fixed_point(momentum_scale * area * v))
+        wp.atomic_add(moments, row, 3, to_fixed_point(second_moment_scale * area * u * u))
+        wp.atomic_add(moments, row, 4, to_fixed_point(second_moment_scale * area * v * v))
+
+
 @wp.kernel(enable_backward=False)
 def accumulate_layer_moments(
     positions: wp.array(dtype=wp.vec2d),
@@ -108,34 +159,67 @@ def accumulate_layer_moments(
         return
     centre = positions[tid]
     velocity = velocities[tid]
-    centre_y = centre[1]
-    if not wp.isfinite(centre_y):
-        return  # the launcher's speed reduction reports non-finite input
-    half = wp.float64(0.5)
-    # Layer range touched by the disc, clamped in floating point first so that
-    # far-away particles cannot overflow the integer conversion.
-    last_layer = wp.float64(layer_count - 1)
-    first_f = wp.floor((centre_y - half * diameter - bed_y) / layer_height)
-    last_f = wp.floor((centre_y + half * diameter - bed_y) / layer_height)
-    if last_f < wp.float64(0.0) or first_f > last_layer:
-        return
-    first = int(wp.clamp(first_f, wp.float64(0.0), last_layer))
-    last = int(wp.clamp(last_f, wp.float64(0.0), last_layer))
-    u = velocity[0]
-    v = velocity[1]
-    # Faces are computed as bed_y + k * dy in every layer, so that the area
-    # above one layer's top line and below the next layer's bottom line are
-    # the same float and the layer areas telescope.
-    below = disc_area_below((bed_y + wp.float64(first) * layer_height - centre_y) / diameter)
-    for j in range(first, last + 1):
-        above = disc_area_below((bed_y + wp.float64(j + 1) * layer_height - centre_y) / diameter)
-        area = above - below
-        below = above
-        wp.atomic_add(moments, j, 0, to_fixed_point(area_scale * area))
-        wp.atomic_add(moments, j, 1, to_fixed_point(momentum_scale * area * u))
-        wp.atomic_add(moments, j, 2, to_fixed_point(momentum_scale * area * v))
-        wp.atomic_add(moments, j, 3, to_fixed_point(second_moment_scale * area * u * u))
-        wp.atomic_add(moments, j, 4, to_fixed_point(second_moment_scale * area * v * v))
+    add_particle_moments(centre[1], velocity[0], velocity[1], bed_y, layer_height, layer_count, diameter, area_scale,
+                         momentum_scale, second_moment_scale, moments, 0)
+
+
+_BATCHED = {}
+
+
+def batched_layer_kernel(vec2):
+    """The batched averaging kernel for particle arrays of ``vec2`` (``wp.vec2d`` or ``wp.vec2f``), built once per type."""
+    if vec2 in _BATCHED:
+        return _BATCHED[vec2]
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def accumulate_layer_moments_batched(
+        positions: wp.array(dtype=vec2),
+        velocities: wp.array(dtype=vec2),
+        particle_count: int,
+        scene_of: wp.array(dtype=wp.int32),
+        first_layer: wp.array(dtype=wp.int32),
+        layer_count: wp.array(dtype=wp.int32),
+        geometry: wp.array2d(dtype=wp.float64),
+        scales: wp.array2d(dtype=wp.float64),
+        area_scale: wp.float64,
+        moments: wp.array2d(dtype=wp.int64),
+    ):
+        """:func:`accumulate_layer_moments` of B scenes in one launch, each particle into its scene's layers.
+
+        One thread per particle of every scene (an ensemble's mobile particles,
+        scene by scene).  Particle ``i`` belongs to scene ``s = scene_of[i]``,
+        whose layers are rows ``first_layer[s] .. first_layer[s] + layer_count[s] - 1``
+        of ``moments`` (zeroed before the launch).  The integer sums do not depend
+        on the order of the threads, so each scene's rows are bit for bit what
+        :func:`accumulate_layer_moments` gives over that scene's particles alone
+        with the same scales.
+
+        Args:
+            positions, velocities: ``wp.vec2d`` or ``wp.vec2f`` (converted to float64, exactly) [m], [m/s].
+            particle_count: particles of all scenes.
+            scene_of: (particle_count,) the scene of each particle.
+            first_layer, layer_count: (B,) each scene's first row in ``moments`` and its layer count M.
+            geometry: (B, 3) each scene's bed top y_b [m], layer height dy [m] and diameter d [m].
+            scales: (B, 2) each scene's momentum and second-moment scales; a scene with
+                momentum scale 0 is skipped (not averaged in this launch).
+            area_scale: fixed-point units per d^2 of area (the same for all).
+            moments: int64 accumulator, (sum of layer counts, 5).
+        """
+        tid = wp.tid()
+        if tid >= particle_count:
+            return
+        s = scene_of[tid]
+        momentum_scale = scales[s, 0]
+        if momentum_scale == wp.float64(0.0):
+            return
+        centre = positions[tid]
+        velocity = velocities[tid]
+        add_particle_moments(wp.float64(centre[1]), wp.float64(velocity[0]), wp.float64(velocity[1]), geometry[s, 0],
+                             geometry[s, 1], layer_count[s], geometry[s, 2], area_scale, momentum_scale, scales[s, 1],
+                             moments, first_layer[s])
+
+    _BATCHED[vec2] = accumulate_layer_moments_batched
+    return accumulate_layer_moments_batched
 
 
 @wp.kernel(enable_backward=False)

@@ -122,6 +122,8 @@ def substep_types(scalar):
     class Fluid:
         velocity: wp.array(dtype=scalar)
         concentration: wp.array(dtype=scalar)
+        fluctuation: wp.array(dtype=vec2)
+        first_particle: int
 
     @wp.struct
     class Records:
@@ -165,6 +167,7 @@ def make_step_kernel(
     slot_major: bool = False,
     flat_wall: bool = False,
     batched: bool = False,
+    turbulent_fluctuations: bool = False,
 ):
     """The fused substep kernel for one set of compile-time options.
 
@@ -199,6 +202,9 @@ def make_step_kernel(
             ``Constants``, ``Fluid`` and ``Records`` (the launch-wide ones are
             not read); the particles of a scene whose ``active`` is 0 are left
             as they are.
+        turbulent_fluctuations: the drag's slip gains the grain's fluctuation
+            ``fluid.fluctuation[i - fluid.first_particle]`` (the random walk of
+            ``warpflow.fluid.fluctuations``).
 
     Returns:
         The ``wp.kernel`` ``dem_substep(src, dst, lists, constants, fluid,
@@ -344,8 +350,9 @@ def make_step_kernel(
                     rec.event_values[slot, 1] = src.impulse[slot_at(i, k, c.mobile_count, c.slots)]
 
     @wp.func
-    def body_forces(x_i: vec2, v_i: vec2, c: Constants, fluid: Fluid):
-        """Gravity W of eqs (5)-(6) and the drag of eq (10) from U interpolated to the centre."""
+    def body_forces(i: int, x_i: vec2, v_i: vec2, c: Constants, fluid: Fluid):
+        """Gravity W of eqs (5)-(6) and the drag of eq (10) from U interpolated to the centre
+        (plus the grain's turbulent fluctuation with ``turbulent_fluctuations``)."""
         gravity = c.weight
         drag = vec2(scalar(0.0), scalar(0.0))
         if wp.static(with_fluid):
@@ -358,6 +365,8 @@ def make_step_kernel(
                 if submerged:
                     fluid_u = profile_at(fluid.velocity, x_i[1], c.bed_top, c.layer_height, scalar(0.0))
                     slip = vec2(fluid_u - v_i[0], -v_i[1])
+                    if wp.static(turbulent_fluctuations):
+                        slip = slip + fluid.fluctuation[i - fluid.first_particle]
                     speed = wp.length(slip)
                     factor = c.drag_prefactor * drag_factor(speed, c.drag_coefficient, c.viscosity, scalar(2.0) * c.radius)
                     if wp.static(hindrance):
@@ -421,7 +430,7 @@ def make_step_kernel(
             dst.contact_count[i] = wp.int32(new_count)
             if wp.static(record_collisions):
                 emit_collisions(i, x_i, old_count, new_count, src, dst, c, rec, step_in_chunk)
-            gravity, drag = body_forces(x_i, v_i, c, fluid)
+            gravity, drag = body_forces(i, x_i, v_i, c, fluid)
             total = force_particles + force_bed + gravity + drag
             if wp.static(record_forces):
                 rec.forces[i, FORCE_PARTICLES] = force_particles

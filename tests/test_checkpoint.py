@@ -15,7 +15,9 @@ from warpflow.store.checkpoints import latest_checkpoint, read_checkpoint
 def _scenes():
     coupled = preset("paper-tau1.0-fast").replace(domain={"length": 0.06})
     dry = preset("dry-chute").replace(domain={"length": 0.03}, output={"forces": True, "collisions": True})
-    return {"coupled": coupled, "dry": dry}
+    # the grains' random walk with short (local) lifetimes: several draws inside the test's 2600 substeps
+    walk = coupled.replace(fluid={"turbulent_fluctuations": "random_walk", "fluctuation_lifetime": "local"})
+    return {"coupled": coupled, "dry": dry, "walk": walk}
 
 
 def _same_run(a, b):
@@ -24,9 +26,13 @@ def _same_run(a, b):
     assert a.contacts() == b.contacts()
     if a.fluid is not None:
         np.testing.assert_array_equal(a.fluid.velocity, b.fluid.velocity)
+        if a.fluid.fluctuations is not None:
+            assert a.fluid.fluctuations.draws > 2 and np.any(a.fluid.fluctuations.values != 0.0)
+            np.testing.assert_array_equal(a.fluid.fluctuations.values, b.fluid.fluctuations.values)
+            np.testing.assert_array_equal(a.fluid.fluctuations.expires, b.fluid.fluctuations.expires)
 
 
-@pytest.mark.parametrize("kind", ["coupled", "dry"])
+@pytest.mark.parametrize("kind", ["coupled", "dry", "walk"])
 def test_capture_and_apply_continue_bit_identically(kind, device):
     scene = _scenes()[kind].replace(numerics={"device": device})
     straight = Simulation(scene)

@@ -68,6 +68,11 @@ def capture(sim) -> tuple[dict[str, np.ndarray], dict]:
             arrays["fluid_velocity"] = np.asarray(fluid.velocity, dtype=np.float64).copy()
         arrays["fluid_device_velocity"] = fluid.device_velocity.numpy().copy()
         arrays["fluid_device_concentration"] = fluid.device_concentration.numpy().copy()
+        if fluid.fluctuations is not None:
+            walk_arrays, walk_attrs = fluid.fluctuations.state()
+            arrays.update(walk_arrays)
+            attrs.update(walk_attrs)
+            arrays["fluid_device_fluctuation"] = fluid.device_fluctuation.numpy().copy()
         last = fluid.last
         attrs["fluid_has_last"] = last is not None
         if last is not None:
@@ -141,6 +146,12 @@ def apply(sim, arrays: dict[str, np.ndarray], attrs: dict) -> None:
         fluid.solved = bool(attrs["fluid_solved"])
         fluid.device_velocity.assign(arrays["fluid_device_velocity"])
         fluid.device_concentration.assign(arrays["fluid_device_concentration"])
+        if fluid.fluctuations is not None:
+            if "fluctuation_values" not in arrays:
+                raise ValueError("checkpoint has no turbulent fluctuations, but the scene's fluid.turbulent_fluctuations "
+                                 "asks for them: resume with the scene the checkpoint was written with")
+            fluid.fluctuations.restore(arrays, attrs)
+            fluid.device_fluctuation.assign(arrays["fluid_device_fluctuation"])
         fluid.last = None
         if attrs["fluid_has_last"]:
             from warpflow.coupling import FluidProfile

@@ -23,6 +23,9 @@ __all__ = [
     "ABOVE_SURFACE_OPTIONS",
     "CONTACT_TIMING_OPTIONS",
     "SIDE_WALL_FRICTION_OPTIONS",
+    "FLUCTUATION_OPTIONS",
+    "FLUCTUATION_LIFETIME_OPTIONS",
+    "FLUCTUATION_CORRELATION_OPTIONS",
     "fluid_driving_beta",
     "particle_driving_weight",
     "driving_weights",
@@ -50,6 +53,11 @@ ABOVE_SURFACE_OPTIONS = ("dry", "submerged")
 #: fluid.side_wall_friction: the shear of the two side walls of a channel of width W on the fluid
 #: (none, plane-Poiseuille laminar, smooth-wall turbulent with the laminar floor; warpflow.fluid.walls).
 SIDE_WALL_FRICTION_OPTIONS = ("none", "laminar", "smooth")
+#: fluid.turbulent_fluctuations: the fluid velocity each grain sees, U(y) alone or plus a discrete
+#: random walk (warpflow.fluid.fluctuations); its lifetime law and the correlation of u' and v'.
+FLUCTUATION_OPTIONS = ("none", "random_walk")
+FLUCTUATION_LIFETIME_OPTIONS = ("eddy_turnover", "local")
+FLUCTUATION_CORRELATION_OPTIONS = ("correlated", "independent")
 
 
 def _check_gravity_option(gravity_option: str, added_mass_coefficient: float) -> None:

@@ -124,6 +124,7 @@ class Stepper:
             slot_major=model.slot_major,
             flat_wall=scene.bed.placement == "flat",
             batched=scenes is not None,
+            turbulent_fluctuations=bool(fl and fl.turbulent_fluctuations != "none" and fl.drag_law != "none"),
         )
         self.scenes = scenes if scenes is not None else model.types["Scenes"]()
         size = team_size(scene, model)

@@ -149,3 +149,19 @@ def test_an_event_buffer_overflow_replays_the_chunk(device):
         events += len(mine)
         np.testing.assert_array_equal(ens[k].positions(), sim.positions())
     assert events > 0
+
+
+def test_scenes_with_the_random_walk_are_their_single_runs(device):
+    """The grains' fluctuations (an offset per scene into the kernel's view) leave each scene its single run."""
+    walk = {"turbulent_fluctuations": "random_walk", "fluctuation_lifetime": "local"}
+    scenes = [s.replace(fluid=walk) for s in three_scenes(device)[:2]]
+    ens = Ensemble(scenes)
+    ens.run(steps=3000)
+    for k, scene in enumerate(scenes):
+        sim = Simulation(scene)
+        sim.run(steps=3000)
+        mine = ens[k]
+        assert sim.fluid.fluctuations.draws > 2
+        np.testing.assert_array_equal(mine.fluid.fluctuations.values, sim.fluid.fluctuations.values)
+        np.testing.assert_array_equal(mine.positions(), sim.positions())
+        np.testing.assert_array_equal(mine.velocities(), sim.velocities())

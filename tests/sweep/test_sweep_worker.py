@@ -24,3 +24,54 @@ def test_a_batch_runs_one_after_another_and_a_failure_stays_in_its_result(tmp_pa
     assert "not a warpflow store" in results[3].message  # never replaced
     assert (tmp_path / "runs" / "p0003" / "mine.txt").read_text() == "keep"
     assert all("\n" not in r.message for r in results)
+
+
+def _arrays(path):
+    import zarr
+
+    out = {}
+
+    def walk(group, prefix):
+        for name, node in group.members():
+            if isinstance(node, zarr.Array):
+                out[prefix + name] = node[...]
+            else:
+                walk(node, prefix + name + "/")
+
+    walk(zarr.open_group(str(path), mode="r"), "")
+    return out
+
+
+def test_a_batch_as_ensembles_gives_each_point_its_single_run_store(tmp_path):
+    """ensemble=True (the CUDA default; here on the CPU): agreeing points share one ensemble, a point with another
+    substep count and a broken one run alone; every store equals the store of the point run alone, array by array."""
+    import numpy as np
+
+    scenes = [SCENE, SCENE.replace(domain={"slope": 14.0}), SCENE.replace(fluid={"drag_coefficient": 1.0}, numerics={"seed": 3})]
+
+    def tasks(folder):
+        out = [PointTask(f"p{k:04d}", s.to_toml(), 200, str(tmp_path / folder / f"p{k:04d}")) for k, s in enumerate(scenes)]
+        out.append(PointTask("p0003", SCENE.to_toml(), 150, str(tmp_path / folder / "p0003")))  # other steps: alone
+        out.append(PointTask("p0004", "not toml", 200, str(tmp_path / folder / "p0004")))
+        return out
+
+    batched = run_points(tasks("ens"), "cpu", ensemble=True)
+    alone = run_points(tasks("one"), "cpu", ensemble=False)
+    assert [r.status for r in batched] == ["done", "done", "done", "done", "failed"]
+    assert [r.status for r in alone] == [r.status for r in batched]
+    assert all("in an ensemble of 3" in r.message for r in batched[:3]) and "ensemble" not in batched[3].message
+    for k in range(4):
+        a, b = _arrays(tmp_path / "ens" / f"p{k:04d}"), _arrays(tmp_path / "one" / f"p{k:04d}")
+        assert sorted(a) == sorted(b) and len(a) > 10
+        for name in a:
+            assert np.array_equal(a[name], b[name], equal_nan=a[name].dtype.kind == "f"), (k, name)
+
+
+def test_each_worker_of_a_cuda_sweep_gets_its_own_card():
+    from warpflow.sweep import pinned_device
+
+    assert [pinned_device("cuda", 4, name) for name in (0, 1, 2, 3, 5)] == ["cuda:0", "cuda:1", "cuda:2", "cuda:3", "cuda:1"]
+    assert pinned_device("cuda", 1, 3) == "cuda"  # one card: the scenes' default
+    assert pinned_device("cuda:2", 4, 1) == "cuda:2" and pinned_device("cpu", 4, 1) == "cpu"
+    assert pinned_device("cuda", 4, "tcp-worker-a") == "cuda"  # an external cluster's worker named otherwise
+    assert pinned_device("cuda", 4) == "cuda"  # not inside a dask worker

@@ -76,6 +76,7 @@ AGREEING_FIELDS: tuple[tuple[str, Callable, str], ...] = (
     ("fluid.drag_law", _fluid("drag_law"), _COMPILED),
     ("fluid.hindrance_exponent", _hindrance, "hindrance on or off is " + _COMPILED),
     ("fluid.above_surface", _fluid("above_surface"), _COMPILED),
+    ("fluid.turbulent_fluctuations", _fluid("turbulent_fluctuations"), _COMPILED),
     ("bed.placement", _flat_wall, "the flat wall is " + _COMPILED),
     ("output.forces", lambda s: s.output.forces, _COMPILED),
     ("output.collisions", lambda s: s.output.collisions, _COMPILED),

@@ -9,7 +9,8 @@ per scene where a single run has one of a thing)::
         a stale list stops there with its single run's message (it is frozen: the
         kernel leaves its particles alone) and the others go on
     collision events: split by scene, in each scene's own indices
-    every fluid.update_interval substeps: each scene's layer averages and fluid solve
+    every fluid.update_interval substeps: one layer averaging of all scenes, one batched fluid solve of all,
+        one upload of every U and C (warpflow.ensemble.fluid)
     every writer's interval: each scene's writers get that scene's RunView
 
 Each scene's results are bit-identical to its single run on the same device
@@ -30,8 +31,9 @@ import numpy as np
 import warp as wp
 
 from warpflow import diagnosis
-from warpflow.coupling import FluidCoupler, fluid_struct
+from warpflow.coupling import fluid_struct
 from warpflow.ensemble.agreement import check_agreement
+from warpflow.ensemble.fluid import EnsembleFluid
 from warpflow.ensemble.layout import EnsembleModel
 from warpflow.ensemble.neighbours import EnsembleNeighbours
 from warpflow.ensemble.records import EnsembleRecords
@@ -95,7 +97,9 @@ class Ensemble:
         self.neighbours = EnsembleNeighbours(m)
         self.records = EnsembleRecords(m)
         wet = scenes[0].fluid is not None
-        couplers = [FluidCoupler(mm) if wet else None for mm in models]
+        #: the scenes' fluid couplers, their U and C in two device arrays, one averaging launch (None when dry)
+        self.fluid = EnsembleFluid(m) if wet else None
+        couplers = self.fluid.couplers if wet else [None] * len(models)
         self.runs = [SceneRun(self, s, mm, couplers[s]) for s, mm in enumerate(models)]
         self._fluid_structs = [c.struct if c is not None else fluid_struct(mm) for c, mm in zip(couplers, models)]
         self.scenes_struct = self._scenes_struct()
@@ -257,24 +261,39 @@ class Ensemble:
         other = self._buffers[1] if self.state is self._buffers[0] else self._buffers[0]
         self._copy_state(other, self.state)
 
-    def _fluid_update(self, run: SceneRun) -> None:
-        t0 = time.perf_counter()
-        profile = run.fluid.update(run.state, run.time)
-        run.counters["fluid_solves"] += 1
-        run.counters["fluid_iterations"] += profile.iterations
-        dt = time.perf_counter() - t0
-        run.fluid_time += dt
-        self.timings["fluid"] += dt
+    def _fluid_updates(self, runs: list[SceneRun], per_scene: bool = False) -> list[SceneRun]:
+        """Solve the fluid of ``runs`` together; returns those whose solve failed (they are stopped).
 
-    def _fluid_updates(self, runs: list[SceneRun]) -> list[SceneRun]:
-        """Solve the fluid of ``runs``; returns those whose solve failed (they are stopped)."""
+        :meth:`EnsembleFluid.update <warpflow.ensemble.fluid.EnsembleFluid.update>`:
+        one read of the ensemble's positions and velocities to the host, one
+        layer-averaging launch for all scenes, one batched solve of every
+        profile (:func:`~warpflow.fluid.batched.solve_fluid_batch`, each
+        bit-identical to the scene's own ``solve_fluid``), one upload of
+        every U and C, then each scene's profile and counters exactly as
+        :meth:`FluidCoupler.update <warpflow.coupling.FluidCoupler.update>`
+        sets them.  The shared host time is split evenly between the scenes'
+        timings.  ``per_scene=True``: the previous path (one averaging launch
+        and two uploads per scene; the same results), for comparison.
+        """
+        if not runs:
+            return []
+        t0 = time.perf_counter()
+        update = self.fluid.update_per_scene if per_scene else self.fluid.update
+        outcomes = update(runs, self.state)
         failed = []
-        for run in runs:
-            try:
-                self._fluid_update(run)
-            except diagnosis.RECOVERABLE as error:
-                run._fail(*diagnosis.from_exception(run, error))
+        for run, outcome in zip(runs, outcomes):
+            if isinstance(outcome, diagnosis.RECOVERABLE):
+                run._fail(*diagnosis.from_exception(run, outcome))
                 failed.append(run)
+                continue
+            if isinstance(outcome, Exception):
+                raise outcome
+            run.counters["fluid_solves"] += 1
+            run.counters["fluid_iterations"] += outcome.iterations
+        dt = time.perf_counter() - t0
+        for run in runs:
+            run.fluid_time += dt / len(runs)
+        self.timings["fluid"] += dt
         return failed
 
     # ------------------------------------------------------------------ run

@@ -5,7 +5,8 @@ grid of M layers of height dy = h / M on the bed top.  One concept per module:
 
 - :mod:`~warpflow.fluid.params`: :class:`FluidParams`, :class:`FluidGrid`.
 - :mod:`~warpflow.fluid.layers`: :class:`LayerAverager`, the Warp layer
-  averages C_j, nu_g_j of eqs (13)-(14).
+  averages C_j, nu_g_j of eqs (13)-(14); :class:`BatchedLayerAverager`, those
+  of many scenes in one launch.
 - :mod:`~warpflow.fluid.interpolation`: layer values at a particle and the
   adjoint that hands the drag reaction back to the layers.
 - :mod:`~warpflow.fluid.drag`: the drag law of eq (10).
@@ -14,6 +15,9 @@ grid of M layers of height dy = h / M on the bed top.  One concept per module:
 - :mod:`~warpflow.fluid.residual`: the discrete eq (9) and its Jacobian.
 - :mod:`~warpflow.fluid.solver`: Newton's method, the stress split of
   eqs (15)-(16).
+- :mod:`~warpflow.fluid.batched`: the same solve for many scenes at once,
+  each bit-identical to its own (:func:`solve_fluid_batch`; the batched
+  residual is :mod:`~warpflow.fluid.batch_problem`).
 - :mod:`~warpflow.fluid.reference`: slow numpy references for the tests.
 - :mod:`~warpflow.fluid.checks`: argument checks shared by these.
 
@@ -33,11 +37,13 @@ from warpflow.derived import (
     fluid_driving_beta,
     particle_driving_weight,
 )
+from warpflow.fluid.batched import solve_fluid_batch
 from warpflow.fluid.drag import drag_speed_product, hindrance_factor, particle_drag
 from warpflow.fluid.interpolation import interpolate_to_particles, interpolation_weights
 from warpflow.fluid.layers import (
     FIXED_POINT_SCALE,
     MIN_VELOCITY_SCALE,
+    BatchedLayerAverager,
     LayerAverager,
     LayerAverages,
     velocity_scale_of,
@@ -58,6 +64,7 @@ __all__ = [
     "GRAVITY_OPTIONS",
     "MIN_VELOCITY_SCALE",
     "MIXING_LENGTH_OPTIONS",
+    "BatchedLayerAverager",
     "FluidConvergenceError",
     "FluidGrid",
     "FluidParams",
@@ -76,6 +83,7 @@ __all__ = [
     "particle_drag",
     "particle_driving_weight",
     "solve_fluid",
+    "solve_fluid_batch",
     "total_stress",
     "velocity_scale_of",
 ]

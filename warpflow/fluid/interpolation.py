@@ -40,6 +40,9 @@ def interpolation_weights(y, bed_y: float, layer_height: float, layer_count: int
         bed_y: y_b [m].
         layer_height: dy [m].
         layer_count: M.
+        (``bed_y``, ``layer_height`` and ``layer_count`` may also be arrays
+        of y's shape, one grid per height: the batched solve of many scenes,
+        :mod:`warpflow.fluid.batched`; the arithmetic is the same.)
         above_surface: ``"dry"`` (default, as the scene's) or ``"submerged"``
             (the plain interpolation, U_{M-1} above the surface).
 
@@ -51,7 +54,7 @@ def interpolation_weights(y, bed_y: float, layer_height: float, layer_count: int
     position = (y - bed_y) / layer_height - 0.5  # in cells, 0 at y_0
     last = layer_count - 1
     with np.errstate(invalid="ignore"):
-        j_lo = np.floor(np.clip(position, -1.0, float(last))).astype(np.int64)
+        j_lo = np.floor(np.clip(position, -1.0, np.asarray(last, dtype=np.float64))).astype(np.int64)
         w_hi = np.clip(position - j_lo, 0.0, 1.0)
     w_lo = 1.0 - w_hi
     j_hi = j_lo + 1

@@ -29,6 +29,40 @@ _CURVATURE = 0.9
 #: step from a profile with zero shear is ~eps/S times too long).
 _MIN_STEP = 2.0**-100
 
+#: The messages of the solve, shared with the batched solve (:mod:`warpflow.fluid.batched`).
+NO_DRIVING_MESSAGE = "no driving force: U = 0 exactly"
+NON_FINITE_WARM_START = "initial_velocity: gives a non-finite residual"
+NON_FINITE_INITIAL = ("fluid Newton solve failed: the stress-only initial profile gives a "
+                      "non-finite residual; pass initial_velocity")
+LINE_SEARCH_FAILURE = (f"line search found no step length in [{_MIN_STEP:.3g}, 1] that lowers max|R| or "
+                       f"the fluid energy (rounding level?)")
+NON_FINITE_STEP = "non-finite Newton step"
+
+
+def iteration_limit_failure(params: FluidParams) -> str:
+    """What failed when Newton ran out of iterations."""
+    return f"no convergence in max_iterations = {params.max_iterations} Newton steps"
+
+
+def singular_failure(error: Exception) -> str:
+    """What failed when ``solve_banded`` raised ``error``."""
+    return f"singular Jacobian ({error})"
+
+
+def converged_message(iterations: int, norm: float, target: float) -> str:
+    """The message of a converged solve."""
+    return f"converged in {iterations} Newton steps: max|R| = {norm:.3e} <= {target:.3e}"
+
+
+def failure_message(params: FluidParams, failure: str, iterations: int, norm: float, residual_scale: float,
+                    target: float, smallest_step: float, history) -> str:
+    """The message of a failed solve (the :class:`FluidConvergenceError`'s)."""
+    return (f"fluid Newton solve failed: {failure}; tried {iterations} iterations (max_iterations = "
+            f"{params.max_iterations}), last max|R| = {norm:.3e} N/m^3, tolerance {params.tolerance:.1e} x "
+            f"residual scale {residual_scale:.3e} = {target:.3e} N/m^3, line-search step damping down to "
+            f"{_MIN_STEP:.3g} (smallest accepted step {smallest_step:.3g}); residual history "
+            f"{[f'{r:.2e}' for r in history[-6:]]}")
+
 
 class FluidConvergenceError(RuntimeError):
     """Newton's method for the fluid profile did not converge."""
@@ -240,7 +274,7 @@ def solve_fluid(params: FluidParams, particle_y, particle_u, particle_v, concent
         )
 
     if force_scale == 0.0:
-        return finish(zero_velocity, [0.0], [], True, "no driving force: U = 0 exactly")
+        return finish(zero_velocity, [0.0], [], True, NO_DRIVING_MESSAGE)
 
     with np.errstate(over="ignore", invalid="ignore"):
         velocity = _initial_profile(problem)
@@ -251,32 +285,30 @@ def solve_fluid(params: FluidParams, particle_y, particle_u, particle_v, concent
             warm_residual, warm_bands = problem.residual(warm)
             warm_norm = float(np.max(np.abs(warm_residual)))
             if not math.isfinite(warm_norm):
-                raise ValueError("initial_velocity: gives a non-finite residual")
+                raise ValueError(NON_FINITE_WARM_START)
             if warm_norm <= norm or not math.isfinite(norm):
                 velocity, residual, bands, norm = warm, warm_residual, warm_bands, warm_norm
         if not math.isfinite(norm):
-            raise FluidConvergenceError("fluid Newton solve failed: the stress-only initial profile gives a "
-                                        "non-finite residual; pass initial_velocity")
+            raise FluidConvergenceError(NON_FINITE_INITIAL)
         history = [norm]
         steps = []
         smallest_step = 1.0
         failure = ""
         while norm > target:
             if len(steps) >= params.max_iterations:
-                failure = f"no convergence in max_iterations = {params.max_iterations} Newton steps"
+                failure = iteration_limit_failure(params)
                 break
             try:
                 delta = scipy.linalg.solve_banded((1, 1), bands, -residual)
             except (np.linalg.LinAlgError, ValueError) as error:
-                failure = f"singular Jacobian ({error})"
+                failure = singular_failure(error)
                 break
             if not np.all(np.isfinite(delta)):
-                failure = "non-finite Newton step"
+                failure = NON_FINITE_STEP
                 break
             found = _line_search(problem, velocity, residual, norm, delta)
             if found is None:
-                failure = (f"line search found no step length in [{_MIN_STEP:.3g}, 1] that lowers max|R| or "
-                           f"the fluid energy (rounding level?)")
+                failure = LINE_SEARCH_FAILURE
                 break
             step, trial, trial_residual, trial_bands, trial_norm = found
             smallest_step = min(smallest_step, step)
@@ -285,13 +317,8 @@ def solve_fluid(params: FluidParams, particle_y, particle_u, particle_v, concent
             history.append(norm)
 
     if not failure:
-        return finish(velocity, history, steps, True,
-                      f"converged in {len(steps)} Newton steps: max|R| = {norm:.3e} <= {target:.3e}")
-    message = (f"fluid Newton solve failed: {failure}; tried {len(steps)} iterations (max_iterations = "
-               f"{params.max_iterations}), last max|R| = {norm:.3e} N/m^3, tolerance {params.tolerance:.1e} x "
-               f"residual scale {residual_scale:.3e} = {target:.3e} N/m^3, line-search step damping down to "
-               f"{_MIN_STEP:.3g} (smallest accepted step {smallest_step:.3g}); residual history "
-               f"{[f'{r:.2e}' for r in history[-6:]]}")
+        return finish(velocity, history, steps, True, converged_message(len(steps), norm, target))
+    message = failure_message(params, failure, len(steps), norm, residual_scale, target, smallest_step, history)
     if raise_on_failure:
         raise FluidConvergenceError(message)
     return finish(velocity, history, steps, False, message)

@@ -18,6 +18,9 @@ from warpflow.derived import (
     CONTACT_TIMING_OPTIONS,
     BED_MIXING_LENGTH_OPTIONS,
     DRAG_LAWS,
+    FLUCTUATION_CORRELATION_OPTIONS,
+    FLUCTUATION_LIFETIME_OPTIONS,
+    FLUCTUATION_OPTIONS,
     GRAVITY_OPTIONS,
     MIXING_LENGTH_OPTIONS,
     SIDE_WALL_FRICTION_OPTIONS,
@@ -348,6 +351,16 @@ class FluidSpec:
             fluid: "none" (default), "laminar" (6 rho nu U / W) or "smooth"
             (the larger of that and Dean's turbulent channel law
             0.0365 rho U^2 (|U| W / nu)^(-1/4)); warpflow.fluid.walls.
+        turbulent_fluctuations: "none" (default: each grain sees U(y)) or
+            "random_walk" (plus a fluctuation of the size of the local
+            u* = sqrt(tau_t / rho), kept for an eddy lifetime; Maurin et al.
+            2015; warpflow.fluid.fluctuations).
+        fluctuation_lifetime: "eddy_turnover" (default: every grain redraws
+            each h_w / U_w) or "local" (0.33 kappa z / u* per grain).
+        fluctuation_correlation: "correlated" (default: <u'v'> = -u*^2) or
+            "independent".
+        fluctuation_bed_concentration: grains below the highest layer whose
+            C has a local maximum above this [-] (the packed bed) get none.
     """
 
     density: float = 1000.0
@@ -371,6 +384,10 @@ class FluidSpec:
     viscous_stress: bool = False
     max_volume_fraction: float = 0.51
     side_wall_friction: str = "none"
+    turbulent_fluctuations: str = "none"
+    fluctuation_lifetime: str = "eddy_turnover"
+    fluctuation_correlation: str = "correlated"
+    fluctuation_bed_concentration: float = 0.5
 
     def __post_init__(self):
         positive("fluid.density", self.density)
@@ -398,6 +415,12 @@ class FluidSpec:
         if not 0.0 < finite("fluid.max_volume_fraction", self.max_volume_fraction) < 1.0:
             fail("fluid.max_volume_fraction", self.max_volume_fraction, "must lie in (0, 1) (phi_max of Li & Sawamoto)")
         choice("fluid.side_wall_friction", self.side_wall_friction, SIDE_WALL_FRICTION_OPTIONS)
+        choice("fluid.turbulent_fluctuations", self.turbulent_fluctuations, FLUCTUATION_OPTIONS)
+        choice("fluid.fluctuation_lifetime", self.fluctuation_lifetime, FLUCTUATION_LIFETIME_OPTIONS)
+        choice("fluid.fluctuation_correlation", self.fluctuation_correlation, FLUCTUATION_CORRELATION_OPTIONS)
+        if not 0.0 < finite("fluid.fluctuation_bed_concentration", self.fluctuation_bed_concentration) < 1.0:
+            fail("fluid.fluctuation_bed_concentration", self.fluctuation_bed_concentration,
+                 "must lie in (0, 1) (a volume fraction)")
 
 
 @dataclass(frozen=True)
@@ -411,9 +434,9 @@ class NumericsSpec:
         contact_slots: history slots per particle (contacts at once).
         candidate_slots: Verlet candidates per particle (grown on overflow).
         chunk_steps: substeps launched as one captured graph between host checks.
-        cpu_threads: CPU threads that share each substep (disjoint particle blocks,
-            bit-identical results); 0 (default) uses every core from 4096 mobile
-            particles on and one thread below.
+        cpu_threads: CPU threads that share each substep (disjoint particle ranges,
+            bit-identical results; warpflow.stepper.CpuTeam); 0 (default) uses every
+            core from 4096 mobile particles on and one thread below.
         device: "cpu", "cuda" or "cuda:N".
         precision: "float64" (default) or "float32".
         seed: seed of every random choice (placement, jitter).

@@ -29,7 +29,7 @@ from warpflow.sweep.hierarchy import SUMMARY_KEYS, SWEEP_FORMAT, SweepStore, is_
 from warpflow.sweep.runner import SweepReport, plan, summarize, sweep
 from warpflow.sweep.shields import SHIELDS
 from warpflow.sweep.spec import REPLICA, Axis, Point, SweepError, SweepSpec, load_sweep, preset_sweeps
-from warpflow.sweep.worker import PointResult, PointTask, run_points
+from warpflow.sweep.worker import PointResult, PointTask, pinned_device, run_points
 
 __all__ = [
     "sweep",
@@ -47,6 +47,7 @@ __all__ = [
     "PointTask",
     "PointResult",
     "run_points",
+    "pinned_device",
     "summarize",
     "is_sweep",
     "apply_fields",

@@ -132,7 +132,15 @@ def summarize(store: str | Path) -> tuple[dict[str, float], str, str]:
 
 
 def default_workers(device: str | None) -> int:
-    """Workers of the default LocalCluster: one per core on the CPU, one on a CUDA device."""
+    """Workers of the default LocalCluster: one per core on the CPU, one on ``cuda:N``, one per GPU on ``cuda``
+    (each worker then runs on its own card: :func:`warpflow.sweep.worker.pinned_device`)."""
+    if device == "cuda":
+        import warp as wp
+
+        from warpflow.log import init_warp
+
+        init_warp()
+        return max(1, wp.get_cuda_device_count())
     if device and device.startswith("cuda"):
         return 1
     try:
@@ -182,7 +190,7 @@ def _client(scheduler: str | None, workers: int | None, device: str | None):
 
 
 def sweep(sweep: Any, out: str | Path | None = None, *, device: str | None = None, scheduler: str | None = None,
-          client=None, workers: int | None = None, batch_size: int = 1, progress: bool = True) -> SweepReport:
+          client=None, workers: int | None = None, batch_size: int | None = None, progress: bool = True) -> SweepReport:
     """Run a sweep; points already done in ``out`` are skipped (the module docstring's steps).
 
     Args:
@@ -193,7 +201,9 @@ def sweep(sweep: Any, out: str | Path | None = None, *, device: str | None = Non
         scheduler: address of a running dask scheduler (default: a new LocalCluster).
         client: a ``distributed.Client`` to use instead (not closed here).
         workers: workers of the LocalCluster (default: one per core on the CPU, one on CUDA).
-        batch_size: points per task handed to a worker's :func:`run_points`.
+        batch_size: points per task handed to a worker's :func:`run_points`
+            (default: 1 on the CPU; on CUDA the points left shared evenly over
+            the workers, so that each worker runs its share as batched ensembles).
         progress: log a line per finished point (the ``warpflow.sweep`` logger).
 
     Returns:
@@ -205,7 +215,7 @@ def sweep(sweep: Any, out: str | Path | None = None, *, device: str | None = Non
     """
     t0 = time.perf_counter()
     log = _log()
-    if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
+    if batch_size is not None and (isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1):
         raise SweepError(f"batch_size = {batch_size!r}: must be an integer >= 1")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise SweepError(f"workers = {workers!r}: must be an integer >= 1")
@@ -242,6 +252,9 @@ def sweep(sweep: Any, out: str | Path | None = None, *, device: str | None = Non
         from distributed import as_completed
 
         n_workers = len(client.scheduler_info().get("workers", {}))
+        if batch_size is None:
+            on_cuda = any(p.scene.numerics.device.startswith("cuda") for p in todo)
+            batch_size = max(1, math.ceil(len(todo) / max(n_workers, 1))) if on_cuda else 1
         batches = [todo[k:k + batch_size] for k in range(0, len(todo), batch_size)]
         futures = {}
         for batch in batches:

@@ -1,12 +1,15 @@
-"""What a dask worker runs: :func:`run_points`, a batch of points one after another.
+"""What a dask worker runs: :func:`run_points`, a batch of points.
 
-A batch is the unit handed to a worker.  Today the points of a batch run one
-after another, each exactly as ``warpflow run`` runs a scene
-(``Simulation(scene)``, ``attach(ZarrWriter(store))``, ``run(steps=...)``), so
-a point's store is bit-identical to a single run's of the same scene.  A
-batched ensemble (many scenes in one launch) can later take a whole batch in
-one call without changing the caller: the same tasks in, one
-:class:`PointResult` per task out.
+A batch is the unit handed to a worker.  On the CPU (default) its points run
+one after another, each exactly as ``warpflow run`` runs a scene
+(``Simulation(scene)``, ``attach(ZarrWriter(store))``, ``run(steps=...)``).  On
+CUDA (default) the points that may share one are run as batched ensembles
+(:class:`warpflow.ensemble.Ensemble`: many scenes in one launch per substep,
+each scene bit-identical to its single run, its store a single run's store);
+points that cannot share (another substep count, a disagreeing compile-time
+option, :mod:`warpflow.ensemble.agreement`) form their own ensembles, and a
+point alone runs alone.  Either way a point's store is bit-identical to a
+single run's of the same scene on the same device.
 
 A point that fails (the run stops early, or any exception) is reported in its
 result and does not stop the others of its batch.
@@ -23,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
-__all__ = ["PointTask", "PointResult", "run_points", "run_point"]
+__all__ = ["PointTask", "PointResult", "run_points", "run_point", "pinned_device"]
 
 
 @dataclass(frozen=True)
@@ -109,11 +112,137 @@ def run_point(task: PointTask, device: str | None = None) -> PointResult:
                        time.process_time() - c0, worker)
 
 
-def run_points(points: Sequence[PointTask], device: str | None = None) -> list[PointResult]:
-    """Run a worker's batch of points, one after another (later: one batched ensemble); one result per point, in order.
+def run_points(points: Sequence[PointTask], device: str | None = None, ensemble: bool | None = None) -> list[PointResult]:
+    """Run a worker's batch of points; one result per point, in order.
 
     Args:
         points: the batch.
         device: overrides each scene's ``numerics.device`` (None: the scene's).
+        ensemble: run the points that agree as batched ensembles (True), or one
+            after another (False); None (default): ensembles on CUDA, one after
+            another on the CPU (where an ensemble is no faster).
     """
-    return [run_point(task, device) for task in points]
+    points = list(points)
+    device = pinned_device(device)
+    scenes = [_scene_of(task, device) for task in points]
+    if ensemble is None:
+        ensemble = any(s is not None and s.numerics.device.startswith("cuda") for s in scenes)
+    if not ensemble or len(points) < 2:
+        return [run_point(task, device) for task in points]
+    results: list[PointResult | None] = [None] * len(points)
+    for group in _groups(points, scenes):
+        if len(group) == 1:
+            results[group[0]] = run_point(points[group[0]], device)
+        else:
+            for index, result in zip(group, _run_ensemble([points[k] for k in group], [scenes[k] for k in group])):
+                results[index] = result
+    return results
+
+
+def pinned_device(device: str | None, gpu_count: int | None = None, worker_name=None) -> str | None:
+    """The device of this worker: ``"cuda"`` (every GPU of the host) becomes ``cuda:K``, K = the dask
+    worker's name modulo the GPU count, so that the workers of a LocalCluster with one worker per GPU
+    (the default for ``--device cuda``) each run on their own card; any other device is kept.
+
+    Args:
+        device: the sweep's device.
+        gpu_count, worker_name: for tests; default: the CUDA device count and the name of the dask
+            worker this runs in (none outside a worker: the device is kept).
+    """
+    if device != "cuda":
+        return device
+    if worker_name is None:
+        try:
+            from distributed import get_worker
+
+            worker_name = get_worker().name
+        except (ImportError, ValueError):
+            return device
+    try:
+        index = int(worker_name)
+    except (TypeError, ValueError):
+        return device  # a worker of an external cluster named otherwise: the scene's default card
+    if gpu_count is None:
+        import warp as wp
+
+        from warpflow.log import init_warp
+
+        init_warp()
+        gpu_count = wp.get_cuda_device_count()
+    return f"cuda:{index % gpu_count}" if gpu_count > 1 else device
+
+
+def _scene_of(task: PointTask, device: str | None):
+    """The task's scene on ``device``, or None when it does not parse (run_point reports why)."""
+    from warpflow.scene import Scene
+
+    try:
+        scene = Scene.from_toml(task.scene_toml)
+    except Exception:  # noqa: BLE001 - run_point records the failure
+        return None
+    if device is not None and device != scene.numerics.device:
+        try:
+            scene = scene.replace(numerics={"device": device})
+        except Exception:  # noqa: BLE001
+            return None
+    return scene
+
+
+def _groups(points: Sequence[PointTask], scenes) -> list[list[int]]:
+    """Indices of the points, grouped so that each group may share one ensemble (first fit, in order)."""
+    from warpflow.ensemble.agreement import check_agreement
+
+    groups: list[list[int]] = []
+    for k, (task, scene) in enumerate(zip(points, scenes)):
+        if scene is None:
+            groups.append([k])
+            continue
+        for group in groups:
+            lead = group[0]
+            if scenes[lead] is None or points[lead].steps != task.steps:
+                continue
+            try:
+                check_agreement([scenes[lead], scene])
+            except Exception:  # noqa: BLE001 - disagreeing scenes go to another group
+                continue
+            group.append(k)
+            break
+        else:
+            groups.append([k])
+    return groups
+
+
+def _run_ensemble(tasks: Sequence[PointTask], scenes) -> list[PointResult]:
+    """Agreeing points as one :class:`~warpflow.ensemble.Ensemble`; each point gets the ensemble's wall and CPU
+    time divided by the batch size.  An ensemble that cannot be built or run falls back to single runs."""
+    from warpflow.ensemble import Ensemble
+    from warpflow.store import ZarrWriter
+
+    t0, c0 = time.perf_counter(), time.process_time()
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    writers = []
+    try:
+        ens = Ensemble(scenes)
+        for task in tasks:
+            Path(task.store).parent.mkdir(parents=True, exist_ok=True)
+            writers.append(ZarrWriter(task.store, overwrite=True))
+        ens.attach_all(writers)
+        try:
+            runs = ens.run(steps=tasks[0].steps, raise_on_failure=False)
+        finally:
+            ens.close()
+    except Exception:  # noqa: BLE001 - e.g. a store path that is not a warpflow store: each point alone says why
+        for w in writers:
+            try:
+                w.close()
+            except Exception:  # noqa: BLE001
+                pass
+        return [run_point(task, scene.numerics.device) for task, scene in zip(tasks, scenes)]
+    share = len(tasks)
+    wall, cpu = (time.perf_counter() - t0) / share, (time.process_time() - c0) / share
+    out = []
+    for task, scene, result in zip(tasks, scenes, runs):
+        status = "done" if result.success else "failed"
+        message = " ".join(result.message.split()) + f" (in an ensemble of {share})"
+        out.append(PointResult(task.id, status, message, wall, int(result.steps), scene.numerics.device, cpu, worker))
+    return out

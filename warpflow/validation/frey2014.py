@@ -44,7 +44,9 @@ facts or the model's standard physical values):
   volume fraction over W = 6.5 mm, Dallavalle's drag with Richardson-Zaki
   hindrance (1 - phi)^-3.1, the steady free-surface driving weight
   (``gravity_model = "steady"``), added mass C_M = 0.5, no drag above the
-  free surface;
+  free surface, and the grains' turbulent velocity fluctuations (Maurin et
+  al.'s discrete random walk, eddy-turnover lifetime,
+  ``turbulent_fluctuations = "random_walk"``);
 - numerics: dt = t_c / 20, the fluid every ~2 ms, dy ~ d/8.
 """
 
@@ -210,6 +212,7 @@ def frey2014_scene(run: int, length_diameters: int = DEFAULT_LENGTH_DIAMETERS, s
         karman=KARMAN, mixing_length="li_sawamoto", max_volume_fraction=PHI_MAX, viscous_stress=True,
         fluid_fraction_in_stress=True, channel_width=WIDTH, side_wall_friction="smooth",
         drag_law="dallavalle", hindrance_exponent=RICHARDSON_ZAKI, above_surface="dry", update_interval=interval,
+        turbulent_fluctuations="random_walk",
     )
     scene = Scene(
         name=f"frey2014-run{run}",
