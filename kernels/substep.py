@@ -49,6 +49,7 @@ from .layout import (
     make_minimum_image,
     make_slot_index,
 )
+from .team import make_team_chunk_kernel, shared_add, shared_min
 
 _TYPES = {}
 
@@ -168,6 +169,7 @@ def make_step_kernel(
     flat_wall: bool = False,
     batched: bool = False,
     turbulent_fluctuations: bool = False,
+    team: bool = False,
 ):
     """The fused substep kernel for one set of compile-time options.
 
@@ -205,10 +207,15 @@ def make_step_kernel(
         turbulent_fluctuations: the drag's slip gains the grain's fluctuation
             ``fluid.fluctuation[i - fluid.first_particle]`` (the random walk of
             ``warpflow.fluid.fluctuations``).
+        team: the chunk kernel of a CPU team member instead
+            (:func:`warpflow.kernels.team.make_team_chunk_kernel`): the same
+            substep, the flags and the collision-event counter updated with
+            atomics that hold across CPU threads.
 
     Returns:
         The ``wp.kernel`` ``dem_substep(src, dst, lists, constants, fluid,
-        records, scenes, first_block, step_in_chunk, steps_left, chunk_length)``.
+        records, scenes, first_block, step_in_chunk, steps_left, chunk_length)``
+        (with ``team``: ``dem_team_chunk``, see :mod:`warpflow.kernels.team`).
     """
     types = substep_types(scalar)
     Constants, Buffers, Lists, Fluid, Records, Slot, Scenes = (
@@ -219,6 +226,8 @@ def make_step_kernel(
     profile_at, drag_factor = make_drag_funcs(scalar, drag_law)
     slot_at = make_slot_index(slot_major)
     minimum_image = make_minimum_image(scalar)
+    # Warp's CPU atomics are plain read-modify-writes: a team's shared counters need real ones
+    add, minimum = (shared_add, shared_min) if team else (wp.atomic_add, wp.atomic_min)
 
     @wp.func
     def previous_contact(i: int, partner: int, old_count: int, src: Buffers, c: Constants):
@@ -334,7 +343,7 @@ def make_step_kernel(
                 if dst.history[slot_at(i, q, c.mobile_count, c.slots)].partner == p:
                     kept = True
             if not kept and i < p:
-                slot = wp.atomic_add(rec.event_count, 0, 1)
+                slot = add(rec.event_count, 0, 1)
                 if slot < rec.event_ints.shape[0]:
                     kind = int(0)
                     height = x_i[1]
@@ -383,10 +392,95 @@ def make_step_kernel(
         if moved_sq > c.soft_displacement_sq:
             reach = wp.sqrt(moved_sq) + scalar(float(steps_left + chunk_length)) * c.dt * wp.length(v_new)
             if reach * reach > c.stale_displacement_sq:
-                rec.flags[FLAG_REBUILD] = 1
+                if wp.static(team):
+                    # written once: the flags' cache line is shared by the team's cores
+                    if rec.flags[FLAG_REBUILD] == 0:
+                        rec.flags[FLAG_REBUILD] = 1
+                else:
+                    rec.flags[FLAG_REBUILD] = 1
             if moved_sq > c.stale_displacement_sq and steps_left > 0:
-                wp.atomic_add(rec.flags, FLAG_STALE, 1)
-                wp.atomic_min(rec.flags, FLAG_STALE_PARTICLE, i)
+                add(rec.flags, FLAG_STALE, 1)
+                minimum(rec.flags, FLAG_STALE_PARTICLE, i)
+
+    @wp.func
+    def particle_substep(i: int, src: Buffers, dst: Buffers, lists: Lists, c: Constants, fluid: Fluid, rec: Records,
+                         step_in_chunk: int, steps_left: int, chunk_length: int):
+        """One substep of particle ``i``: reads ``src`` (i and its candidates), writes i's entries of ``dst`` and ``rec``."""
+        x_i = src.positions[i]
+        v_i = src.velocities[i]
+        w_i = src.spins[i]
+        old_count = src.contact_count[i]
+        force_particles, force_bed, torque, new_count, worst_overlap, stress = contact_forces(i, x_i, v_i, w_i, src, dst, lists, c)
+        if new_count > c.slots:
+            add(rec.flags, FLAG_SLOTS, 1)
+            minimum(rec.flags, FLAG_SLOTS_PARTICLE, i)
+            new_count = c.slots
+        dst.contact_count[i] = wp.int32(new_count)
+        if wp.static(record_collisions):
+            emit_collisions(i, x_i, old_count, new_count, src, dst, c, rec, step_in_chunk)
+        gravity, drag = body_forces(i, x_i, v_i, c, fluid)
+        total = force_particles + force_bed + gravity + drag
+        if wp.static(record_forces):
+            rec.forces[i, FORCE_PARTICLES] = force_particles
+            rec.forces[i, FORCE_BED] = force_bed
+            rec.forces[i, FORCE_DRAG] = drag
+            rec.forces[i, FORCE_GRAVITY] = gravity
+            rec.force_sums[i, FORCE_PARTICLES] = rec.force_sums[i, FORCE_PARTICLES] + force_particles
+            rec.force_sums[i, FORCE_BED] = rec.force_sums[i, FORCE_BED] + force_bed
+            rec.force_sums[i, FORCE_DRAG] = rec.force_sums[i, FORCE_DRAG] + drag
+            rec.force_sums[i, FORCE_GRAVITY] = rec.force_sums[i, FORCE_GRAVITY] + gravity
+            rec.contact_stress_sums[i] = rec.contact_stress_sums[i] + stress
+        # symplectic Euler, x wrapped into [0, L)
+        v_new = v_i + total * (c.inverse_mass * c.dt)
+        w_new = w_i + torque * (c.inverse_inertia * c.dt)
+        x_new = x_i + v_new * c.dt
+        # wrapped into [0, L); the periodic image count (one array, only thread i touches entry i)
+        if x_new[0] >= c.length:
+            x_new = vec2(x_new[0] - c.length, x_new[1])
+            rec.images[i] = rec.images[i] + 1
+        elif x_new[0] < scalar(0.0):
+            x_new = vec2(x_new[0] + c.length, x_new[1])
+            rec.images[i] = rec.images[i] - 1
+        dst.positions[i] = x_new
+        dst.velocities[i] = v_new
+        dst.spins[i] = w_new
+        if wp.static(check_stability):
+            # one test: a NaN or inf anywhere makes the sum non-finite
+            if not wp.isfinite(x_new[1] + v_new[0] + v_new[1] + w_new) or worst_overlap > c.max_overlap:
+                add(rec.flags, FLAG_UNSTABLE, 1)
+                minimum(rec.flags, FLAG_UNSTABLE_PARTICLE, i)
+                minimum(rec.flags, FLAG_UNSTABLE_STEP, step_in_chunk)
+        track_motion(i, x_new, v_new, lists, c, rec, steps_left, chunk_length)
+
+    @wp.func
+    def particles_substep(first: int, last: int, src: Buffers, dst: Buffers, lists: Lists, c: Constants, fluid: Fluid, rec: Records,
+                          step_in_chunk: int, steps_left: int, chunk_length: int):
+        """One substep of particles ``first .. last - 1`` (of one scene)."""
+        for i in range(first, last):
+            particle_substep(i, src, dst, lists, c, fluid, rec, step_in_chunk, steps_left, chunk_length)
+
+    @wp.func
+    def block_substep(block: int, src: Buffers, dst: Buffers, lists: Lists, c: Constants, fluid: Fluid, rec: Records, scenes: Scenes,
+                      step_in_chunk: int, steps_left: int, chunk_length: int):
+        """One substep of the particles of ``block`` (CPU: particles_per_thread of them; CUDA: one)."""
+        if wp.static(batched):
+            # a block lies in one scene: its constants, fluid profile and flags replace the launch's
+            scene = scenes.block_scene[block]
+            first = scenes.block_first[block]
+            last = scenes.block_last[block]
+            if scenes.active[scene] == 0:
+                last = first
+            c = scenes.constants[scene]
+            fluid = scenes.fluids[scene]
+            rec = scenes.records[scene]
+        else:
+            # a thread takes a block of particles (particles_per_thread = 1 on CUDA)
+            first = block * c.particles_per_thread
+            last = wp.min(first + c.particles_per_thread, c.mobile_count)
+        particles_substep(first, last, src, dst, lists, c, fluid, rec, step_in_chunk, steps_left, chunk_length)
+
+    if team:
+        return make_team_chunk_kernel(types, block_substep, particle_substep, batched)
 
     @wp.kernel(enable_backward=False, module="unique", module_options={"optimization_level": 3})
     def dem_substep(
@@ -402,66 +496,6 @@ def make_step_kernel(
         steps_left: int,
         chunk_length: int,
     ):
-        if wp.static(batched):
-            # a block lies in one scene: its constants, fluid profile and flags replace the launch's
-            block = wp.tid() + first_block
-            scene = scenes.block_scene[block]
-            first = scenes.block_first[block]
-            last = scenes.block_last[block]
-            if scenes.active[scene] == 0:
-                last = first
-            c = scenes.constants[scene]
-            fluid = scenes.fluids[scene]
-            rec = scenes.records[scene]
-        else:
-            # a thread takes a block of particles (particles_per_thread = 1 on CUDA)
-            first = (wp.tid() + first_block) * c.particles_per_thread
-            last = wp.min(first + c.particles_per_thread, c.mobile_count)
-        for i in range(first, last):
-            x_i = src.positions[i]
-            v_i = src.velocities[i]
-            w_i = src.spins[i]
-            old_count = src.contact_count[i]
-            force_particles, force_bed, torque, new_count, worst_overlap, stress = contact_forces(i, x_i, v_i, w_i, src, dst, lists, c)
-            if new_count > c.slots:
-                wp.atomic_add(rec.flags, FLAG_SLOTS, 1)
-                wp.atomic_min(rec.flags, FLAG_SLOTS_PARTICLE, i)
-                new_count = c.slots
-            dst.contact_count[i] = wp.int32(new_count)
-            if wp.static(record_collisions):
-                emit_collisions(i, x_i, old_count, new_count, src, dst, c, rec, step_in_chunk)
-            gravity, drag = body_forces(i, x_i, v_i, c, fluid)
-            total = force_particles + force_bed + gravity + drag
-            if wp.static(record_forces):
-                rec.forces[i, FORCE_PARTICLES] = force_particles
-                rec.forces[i, FORCE_BED] = force_bed
-                rec.forces[i, FORCE_DRAG] = drag
-                rec.forces[i, FORCE_GRAVITY] = gravity
-                rec.force_sums[i, FORCE_PARTICLES] = rec.force_sums[i, FORCE_PARTICLES] + force_particles
-                rec.force_sums[i, FORCE_BED] = rec.force_sums[i, FORCE_BED] + force_bed
-                rec.force_sums[i, FORCE_DRAG] = rec.force_sums[i, FORCE_DRAG] + drag
-                rec.force_sums[i, FORCE_GRAVITY] = rec.force_sums[i, FORCE_GRAVITY] + gravity
-                rec.contact_stress_sums[i] = rec.contact_stress_sums[i] + stress
-            # symplectic Euler, x wrapped into [0, L)
-            v_new = v_i + total * (c.inverse_mass * c.dt)
-            w_new = w_i + torque * (c.inverse_inertia * c.dt)
-            x_new = x_i + v_new * c.dt
-            # wrapped into [0, L); the periodic image count (one array, only thread i touches entry i)
-            if x_new[0] >= c.length:
-                x_new = vec2(x_new[0] - c.length, x_new[1])
-                rec.images[i] = rec.images[i] + 1
-            elif x_new[0] < scalar(0.0):
-                x_new = vec2(x_new[0] + c.length, x_new[1])
-                rec.images[i] = rec.images[i] - 1
-            dst.positions[i] = x_new
-            dst.velocities[i] = v_new
-            dst.spins[i] = w_new
-            if wp.static(check_stability):
-                # one test: a NaN or inf anywhere makes the sum non-finite
-                if not wp.isfinite(x_new[1] + v_new[0] + v_new[1] + w_new) or worst_overlap > c.max_overlap:
-                    wp.atomic_add(rec.flags, FLAG_UNSTABLE, 1)
-                    wp.atomic_min(rec.flags, FLAG_UNSTABLE_PARTICLE, i)
-                    wp.atomic_min(rec.flags, FLAG_UNSTABLE_STEP, step_in_chunk)
-            track_motion(i, x_new, v_new, lists, c, rec, steps_left, chunk_length)
+        block_substep(wp.tid() + first_block, src, dst, lists, c, fluid, rec, scenes, step_in_chunk, steps_left, chunk_length)
 
     return dem_substep

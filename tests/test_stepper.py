@@ -1,11 +1,14 @@
 """The stepper (warpflow/stepper.py): chunks of substeps as one captured graph per (count, parity), bit-reproducible,
-and the CPU team of threads over disjoint particle blocks, bit-identical to one thread."""
+and the CPU team (each member's chunk kernel over its range of particles, a native barrier between substeps),
+bit-identical to one thread: dry and coupled, with and without force records, collision events, the flags of
+an unstable run, any chunk length.  The barrier and the atomics themselves: tests/kernels/test_kernels_team.py."""
 
 import numpy as np
 import pytest
 
-from warpflow.scene import DomainSpec, ParticleSpec, Scene
-from warpflow.simulation import Simulation
+from warpflow.scene import DomainSpec, FluidSpec, NumericsSpec, ParticleSpec, Scene
+from warpflow.simulation import RunStatus, Simulation
+from warpflow.stepper import BALANCE_EVERY
 
 
 def test_repeat_runs_are_bit_identical(device):
@@ -32,20 +35,82 @@ def test_graph_chunks_match_single_steps(device):
     assert np.allclose(out[0], out[1], rtol=0, atol=1e-12)
 
 
-@pytest.mark.cpu_only("numerics.cpu_threads is a team of CPU threads (one thread per substep on CUDA)")
-def test_two_cpu_threads_give_bit_identical_results(device):
-    """Particle blocks launched from two threads (a gather over double-buffered state),
-    with enough particles for both threads to have blocks of their own."""
-    base = Scene(domain=DomainSpec(length=0.2, slope=22.0), particles=ParticleSpec(concentration=0.35, depth=0.012))
-    assert len(base.particle_positions()) > 2 * 128
-    runs = []
-    for threads in (1, 2):
-        sim = Simulation(base.replace(numerics={"cpu_threads": threads, "device": device}, output={"forces": True}))
-        assert (sim.stepper.team is not None) == (threads == 2)
-        sim.run(steps=1500)
-        runs.append((sim.positions(), sim.velocities(), sim.spins(), sim.take_force_sums(), sim.contacts()))
-    for a, b in zip(runs[0][:4], runs[1][:4]):
-        assert np.array_equal(a, b)
-    assert runs[0][4] == runs[1][4]
-    # collision events share a counter, and Warp's CPU atomics are not atomic across threads
-    assert Simulation(base.replace(numerics={"cpu_threads": 2, "device": device}, output={"collisions": True})).stepper.team is None
+TEAM = "numerics.cpu_threads is a team of CPU threads (one thread per substep on CUDA)"
+
+
+def _team_run(scene, threads, steps, device):
+    sim = Simulation(scene.replace(numerics={"cpu_threads": threads, "device": device}))
+    assert (sim.stepper.team is not None) == (threads == 2)
+    result = sim.run(steps=steps, raise_on_failure=False)
+    out = {"positions": sim.positions(), "velocities": sim.velocities(), "spins": sim.spins(),
+           "contact_count": sim.state.contact_count.numpy(), "history": sim.state.history.numpy(), "flags": sim.records.flags.numpy(),
+           "images": sim.records.images.numpy(), "status": result.status, "message": result.message, "steps": result.steps,
+           "rebuilds": sim.counters["rebuilds"], "contacts": sim.contacts()}
+    if scene.output.forces:
+        out["force_sums"] = sim.take_force_sums()
+        out["stress_sums"] = sim.records.take_contact_stress_sums()
+    if scene.output.collisions:
+        out["events"] = sim.take_collision_events().tobytes()
+    if scene.fluid is not None:
+        out["fluid"] = sim.fluid.velocity
+    return out, sim
+
+
+def _assert_same(one, two):
+    assert one.keys() == two.keys()
+    for key in one:
+        if isinstance(one[key], np.ndarray):
+            assert np.array_equal(one[key], two[key]), key
+        else:
+            assert one[key] == two[key], key
+
+
+# released from a lattice at dt = 5e-6 s: 5000 substeps give contacts, collisions and a dozen rebuilds
+DRY = Scene(domain=DomainSpec(length=0.2, slope=22.0), particles=ParticleSpec(concentration=0.35, depth=0.012),
+            numerics=NumericsSpec(time_step=5e-6))
+WET = Scene(domain=DomainSpec(length=0.2, slope=12.0), particles=ParticleSpec(concentration=0.35, depth=0.01),
+            fluid=FluidSpec(depth=0.02, layer_count=24, update_interval=40, hindrance_exponent=1.0), numerics=NumericsSpec(time_step=5e-6))
+
+
+@pytest.mark.cpu_only(TEAM)
+@pytest.mark.parametrize("scene", ["dry", "dry+forces", "wet", "wet+forces", "flat+collisions+forces"])
+def test_two_cpu_threads_give_bit_identical_results(scene, device):
+    """A team of two (each member's chunk kernel over its share of the particles, a native barrier
+    between substeps) against one thread: state, history, flags, records, events, the fluid."""
+    base = {"dry": DRY, "wet": WET, "flat": DRY.replace(domain={"length": 0.1}, bed={"placement": "flat"})}[scene.split("+")[0]]
+    base = base.replace(output={"forces": "+forces" in scene, "collisions": "+collisions" in scene})
+    assert len(base.particle_positions()) > 128
+    one, _ = _team_run(base, 1, 5000, device)
+    two, sim = _team_run(base, 2, 5000, device)
+    _assert_same(one, two)
+    assert one["rebuilds"] > 5 and one["contacts"] and sim.stepper._chunks > 5 * BALANCE_EVERY  # shares redrawn a few times
+    edges = sim.stepper.team.edges.numpy()
+    assert edges[0] == 0 and edges[-1] == sim.model.mobile_count and np.all(np.diff(edges) > 0) and edges[1] % 8 == 0
+    if "+collisions" in scene:
+        assert len(one["events"]) > 1000  # bytes: dozens of events
+
+
+@pytest.mark.cpu_only(TEAM)
+@pytest.mark.parametrize("chunk_steps", [1, 7, 500])
+def test_a_team_matches_one_thread_at_any_chunk_length(chunk_steps, device):
+    """One substep a chunk (a handoff per substep), odd chunks (the buffers' parity alternates) and
+    long chunks (500 barriers in one launch)."""
+    scene = DRY.replace(domain={"length": 0.1}, numerics={"chunk_steps": chunk_steps}, output={"forces": True})
+    one, _ = _team_run(scene, 1, 3000, device)
+    two, _ = _team_run(scene, 2, 3000, device)
+    _assert_same(one, two)
+
+
+@pytest.mark.cpu_only(TEAM)
+def test_a_team_stops_an_unstable_run_with_the_same_diagnosis(device):
+    """The flags (count, lowest particle, lowest step) are shared counters of the team: the same stop."""
+    limit = Scene().contact_scales.stability_limit
+    scene = Scene(domain=DomainSpec(length=0.03, slope=0.0), particles=ParticleSpec(concentration=0.55, depth=0.01),
+                  numerics=NumericsSpec(time_step=0.9 * limit, chunk_steps=10))
+    one, _ = _team_run(scene, 1, 200000, device)
+    two, _ = _team_run(scene, 2, 200000, device)
+    assert one["status"] is RunStatus.UNSTABLE
+    one["positions"] = two["positions"] = None  # non-finite
+    for key in ("velocities", "spins", "history"):
+        one[key] = two[key] = None
+    _assert_same(one, two)

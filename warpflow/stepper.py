@@ -4,88 +4,233 @@
 with only what the scene uses compiled in (the contact [choice]s, fluid, drag
 law, hindrance, records, the flat wall of ``bed.placement = "flat"``), and runs ``count`` substeps as one
 captured graph per (count, parity) — a CUDA graph on GPU, Warp's CPU graph on
-CPU — or, on CPU from :data:`AUTO_THREADS_MIN_PARTICLES` particles, as
-disjoint particle blocks shared by one thread per core (:class:`CpuTeam`;
+CPU — or, on CPU from :data:`AUTO_THREADS_MIN_PARTICLES` particles, on a
+:class:`CpuTeam`: one thread per core, each running the whole chunk over its
+own contiguous range of particles (of blocks, in an ensemble) in one launch,
+kept in step by native spin waits (:mod:`warpflow.kernels.team`;
 bit-identical to one thread: the substep is a gather over double-buffered
-state).
+state, and the shared counters are native atomics).  The ranges are redrawn
+between chunks so that the members take equal time (:meth:`CpuTeam.share`).
 """
 
 from __future__ import annotations
 
+import collections
+import ctypes
 import os
 import threading
+import time
+import weakref
 
+import numpy as np
 import warp as wp
 
 from warpflow.kernels.substep import make_step_kernel
+from warpflow.kernels.team import DONE, LEFT, PARKED, RECALLED, STARTING, STRIDE, post_chunk, recall_members
 
 __all__ = ["Stepper", "CpuTeam", "AUTO_THREADS_MIN_PARTICLES", "team_size"]
 
 #: numerics.cpu_threads = 0 uses every core from this many particles on
 AUTO_THREADS_MIN_PARTICLES = 4096
 
+#: a team shares a scene's particles in contiguous ranges by a model of a particle's cost, in units of
+#: one Verlet candidate's distance test (COST_PARTICLE + candidates + COST_CONTACT x contacts), each
+#: member's range scaled by the time its share took (the median over the chunks since the last share)
+COST_PARTICLE = 4.0
+COST_CONTACT = 12.0
+#: the shares are drawn by the model before the first chunk, redrawn after chunks 1, 2, 4 and 8, then every
+#: BALANCE_EVERY chunks, unless the slowest member took less than BALANCED x the mean
+BALANCE_EVERY = 16
+BALANCED = 1.03
+
 
 def team_size(scene, model) -> int:
-    """CPU threads for one substep: 1 on CUDA, with collision records, or below the auto threshold."""
+    """CPU threads for one substep: 1 on CUDA or below the auto threshold, else numerics.cpu_threads (0: every core)."""
     if model.device.is_cuda:
         return 1
     cores = os.cpu_count() or 1
     threads = scene.numerics.cpu_threads or (cores if model.mobile_count >= AUTO_THREADS_MIN_PARTICLES else 1)
-    # Warp's CPU atomics are plain read-modify-writes (one thread runs a CPU kernel), so the
-    # collision-event counter must not be shared by a team
-    if scene.output.collisions:
-        threads = 1
     return max(1, min(threads, cores))
 
 
-class CpuTeam:
-    """CPU threads that launch disjoint particle blocks of each substep in parallel.
+def _os_function(name: str) -> int:
+    """The address of an OS function for the team's barrier: ``sched_yield``/``usleep`` of the C library
+    (``SwitchToThread`` of kernel32 for ``sched_yield`` on Windows); 0 where there is none."""
+    try:
+        if os.name == "nt":
+            function = ctypes.windll.kernel32.SwitchToThread if name == "sched_yield" else None
+        else:
+            function = getattr(ctypes.CDLL(None), name)
+        return int(ctypes.cast(function, ctypes.c_void_p).value or 0) if function is not None else 0
+    except (OSError, AttributeError):
+        return 0
 
-    Warp calls CPU kernels through ctypes, which releases the GIL; a barrier
-    separates the substeps.
+
+class CpuTeam:
+    """CPU threads that each run a chunk over their own share of the particles, in step with each other.
+
+    Member 0 is the calling thread; members 1..size-1 are threads of their
+    own.  Each launches its member's chunk kernel (``dim = 1``; Warp calls
+    CPU kernels through ctypes, which releases the GIL), and the kernels meet
+    at a native spin barrier after every substep, the last included, so that
+    when the caller's launch returns the whole chunk is written.  The other
+    members' kernels do not return: they park and take the next chunk that
+    :meth:`run` posts (:mod:`warpflow.kernels.team`), so that no thread waits
+    on the OS between chunks; a member's kernel returns only when it was kept
+    waiting (its thread is then launched again) or recalled (:meth:`recall`,
+    before the structs of its launch change).  A member that fails to launch
+    lets the others through the barrier (its arrival line set far ahead), and
+    the caller raises its error once no member runs, with the lines reset.
+
+    Each member's share is ``[edges[m], edges[m + 1])`` (particles, or an
+    ensemble's blocks), and ``busy[m]`` the ticks it spent on it in the last
+    chunk; :meth:`share` moves the edges between chunks.
+
+    Args:
+        size: members (threads), >= 2.
+        device: the CPU device (of the ``arrive`` lines).
+        units: particles (or blocks) to share, evenly at first.
     """
 
-    def __init__(self, size: int):
+    def __init__(self, size: int, device, units: int):
         self.size = size
-        self._start = threading.Barrier(size)
-        self._step = threading.Barrier(size)
+        self.device = device
+        self.arrive = wp.zeros(size * STRIDE, dtype=wp.int64, device=device)
+        self.control = wp.zeros(size * STRIDE, dtype=wp.int64, device=device)  # the chunk, then each member's state
+        self._control = self.control.numpy()  # the same memory (CPU)
+        self._lines, self._states = self.arrive.numpy(), self._control[::STRIDE]
+        self._chunk = 0  # chunks posted
+        self._claimed = wp.zeros(size, dtype=wp.int32, device=device)
+        self._claimed_np = self._claimed.numpy()
+        self.edges = wp.array([round(units * m / size) for m in range(size + 1)], dtype=wp.int32, device=device)
+        self.boundary = wp.zeros(max(units, 1), dtype=wp.int32, device=device)  # one scene: its members' boundary particles
+        self.busy = wp.zeros(size, dtype=wp.int64, device=device)
+        self._busy_np = self.busy.numpy()
+        self._samples = collections.deque(maxlen=BALANCE_EVERY)  # each member's busy ticks in the chunks since the last share
+        self.yield_fn = _os_function("sched_yield")
+        self.sleep_fn = _os_function("usleep")
+        self._go = [threading.Lock() for _ in range(size - 1)]
+        for go in self._go:
+            go.acquire()
         self._job = None
         self._errors: list = []
-        self._threads = [threading.Thread(target=self._worker, args=(t,), daemon=True) for t in range(1, size)]
+        self._threads = [threading.Thread(target=self._worker, args=(m,), daemon=True, name=f"warpflow-team-{m}")
+                         for m in range(1, size)]
         for thread in self._threads:
             thread.start()
 
-    def _work(self, index: int) -> None:
-        for step in self._job:
-            try:
-                step[index].launch()
-            except Exception as error:  # noqa: BLE001 - reported by the main thread
-                self._errors.append(error)
-            self._step.wait()
+    def post(self, count: int, parity: int, chunk_length: int):
+        """The recorded launch that posts a chunk (``count`` substeps from buffer ``parity``) to the members."""
+        return wp.launch(post_chunk, dim=1, inputs=[self.control, self.size, count, parity, chunk_length, self._claimed],
+                         device=self.device, record_cmd=True)
 
-    def _worker(self, index: int) -> None:
+    def _fail(self, member: int, error: BaseException) -> None:
+        self._errors.append(error)
+        self._lines[member * STRIDE] = np.iinfo(np.int64).max // 2  # the others pass every barrier
+        if member:
+            self._states[member] = LEFT
+
+    def _worker(self, member: int) -> None:
+        go = self._go[member - 1]
         while True:
-            self._start.wait()
-            if self._job is None:
+            go.acquire()
+            job = self._job
+            if job is False:
                 return
-            self._work(index)
+            try:
+                job[member].launch()  # returns once it left or was recalled
+            except BaseException as error:  # noqa: BLE001 - raised by the caller
+                self._fail(member, error)
 
-    def run(self, job) -> None:
-        self._job = job
-        self._start.wait()
-        self._work(0)
-        if self._errors:
-            raise self._errors.pop()
+    def run(self, job, post) -> None:
+        """One chunk: ``post`` (:meth:`post`) describes it, ``job[m]`` is member m's recorded launch.
 
+        A Ctrl-C (or any exception) that lands in here after the chunk was posted first lets the chunk
+        finish, every member's share once, then propagates: the state is whole, as after one thread.
+        """
+        chunk = self._chunk = self._chunk + 1
+        try:
+            post.launch()
+            self._job = job
+            self._wake(job)
+            job[0].launch()
+        except BaseException as error:  # noqa: BLE001 - raised below
+            interrupted = error
+            if self._chunks_posted() == chunk:
+                self._wake(job, spare=True)
+                if self._control[DONE] != chunk:
+                    try:
+                        job[0].launch()
+                    except BaseException as again:  # noqa: BLE001
+                        self._fail(0, again)
+        else:
+            interrupted = None
+        if self._errors:  # a member could not launch: the chunk is not whole
+            self._settle()
+            self._lines[:] = 0
+            error, self._errors = self._errors[0], []
+            raise error
+        if interrupted is not None:
+            raise interrupted
+        self._samples.append(self._busy_np.copy())
 
-class _NoLaunch:
-    """Stands for an empty block range in a CPU team's step."""
+    def _chunks_posted(self) -> int:
+        return int(self._control[0])
 
-    def launch(self) -> None:
-        return None
+    def _wake(self, job, spare: bool = False) -> None:
+        """Launch again, from their threads, the members whose kernels returned (``spare``: a second time
+        after an interruption, in case the first was not made; a launch that finds its chunk ran returns)."""
+        for m in range(1, self.size):
+            if not self._claimed_np[m]:
+                self._states[m] = STARTING
+                try:
+                    self._go[m - 1].release()
+                except RuntimeError:
+                    pass  # a spare release not yet taken: that one launches it
 
+    def _settle(self) -> None:
+        """Wait until every member is parked or has left."""
+        while not np.isin(self._states[1:], (PARKED, LEFT)).all():
+            time.sleep(1e-4)
 
-_NO_LAUNCH = _NoLaunch()
+    def recall(self) -> None:
+        """Send the parked members back to their threads (before the structs of their launches change)."""
+        wp.launch(recall_members, dim=1, inputs=[self.control, self.size], device=self.device)
+        while (self._states[1:] == RECALLED).any():
+            time.sleep(1e-5)
+
+    def share(self, weight: np.ndarray, align: int = 8) -> None:
+        """Contiguous shares of equal cost: ``weight`` per unit, scaled in each member's present share by the
+        ticks it took (the median over the chunks since the last share, robust to another process's
+        preemptions), the edges moved halfway there (no oscillation), on multiples of ``align``."""
+        edges = self.edges.numpy()
+        counts = np.diff(edges)
+        cost = np.asarray(weight, dtype=np.float64)
+        took = np.median(self._samples, axis=0) if self._samples else np.zeros(self.size)
+        self._samples.clear()
+        measured = bool((took > 0).all())
+        if measured and took.max() < BALANCED * took.mean():
+            return  # balanced enough: the edges stay (noise would only move them about)
+        if measured:
+            sums = np.add.reduceat(cost, edges[:-1]) if counts.all() else None
+            if sums is not None and (sums > 0).all():
+                cost = cost * np.repeat(took / sums, counts)
+            else:
+                measured = False
+        total = np.cumsum(cost)
+        cuts = np.searchsorted(total, total[-1] * np.arange(1, self.size) / self.size).astype(np.float64)
+        if measured:
+            cuts = 0.5 * (cuts + edges[1:-1])
+        cuts = np.clip(np.round(cuts / align).astype(np.int64) * align, 0, edges[-1])
+        edges[1:-1] = np.maximum.accumulate(cuts)
+
+    def close(self) -> None:
+        """End the threads (between chunks)."""
+        if self._go and self._job is not False:
+            self.recall()
+            self._job = False
+            for go in self._go:
+                go.release()
 
 
 class Stepper:
@@ -109,6 +254,7 @@ class Stepper:
         self.neighbours = neighbours
         self.records = records
         self.fluid = fluid
+        size = team_size(scene, model)
         self.kernel = make_step_kernel(
             model.scalar,
             keep_slip_dashpot=scene.contact.slip_dashpot == "keep",
@@ -125,62 +271,90 @@ class Stepper:
             flat_wall=scene.bed.placement == "flat",
             batched=scenes is not None,
             turbulent_fluctuations=bool(fl and fl.turbulent_fluctuations != "none" and fl.drag_law != "none"),
+            team=size > 1,
         )
         self.scenes = scenes if scenes is not None else model.types["Scenes"]()
-        size = team_size(scene, model)
-        self.team = CpuTeam(size) if size > 1 else None
         self._graphs: dict = {}
         self._chunk_steps = scene.numerics.chunk_steps
+        self._batched = scenes is not None
+        # a team member's share: a range of an ensemble's blocks (even), or of one scene's particles (by cost)
+        self.team = CpuTeam(size, model.device, self._block_count() if self._batched else model.mobile_count) if size > 1 else None
+        if self.team is not None:
+            # a stepper dropped mid-program ends its threads; at exit they are daemons (parked ones leave in ~1 ms)
+            weakref.finalize(self, self.team.close).atexit = False
+        self._chunks = 0  # chunks run by the team
 
     def invalidate(self) -> None:
-        """Drop the captured graphs (after any struct they captured changed)."""
+        """Drop the captured graphs (after any struct they captured changed), and the team's parked launches."""
+        if self.team is not None:
+            self.team.recall()
         self._graphs.clear()
 
-    def _launches(self, states, count: int, ranges, record: bool):
+    def _launches(self, states, count: int) -> None:
+        """The chunk's substeps, one launch each over every block (captured into a graph)."""
         m = self.model
-        out = []
+        blocks = self._block_count()
+        if blocks == 0:
+            return
         for k in range(count):
             src, dst = states[k % 2], states[(k + 1) % 2]
-            step = []
-            for first_block, blocks in ranges:
-                if blocks == 0:
-                    step.append(_NO_LAUNCH)
-                    continue
-                step.append(wp.launch(
-                    self.kernel,
-                    dim=blocks,
-                    inputs=[src.buffers, dst.buffers, self.neighbours.struct, m.constants, self.fluid, self.records.struct,
-                            self.scenes, first_block, k, count - 1 - k, max(count, self._chunk_steps)],
-                    device=m.device,
-                    record_cmd=record,
-                ))
-            out.append(step)
-        return out
+            wp.launch(
+                self.kernel,
+                dim=blocks,
+                inputs=[src.buffers, dst.buffers, self.neighbours.struct, m.constants, self.fluid, self.records.struct,
+                        self.scenes, 0, k, count - 1 - k, max(count, self._chunk_steps)],
+                device=m.device,
+            )
 
-    def _block_ranges(self, parts: int):
+    def _team_launches(self, buffers) -> list:
+        """One recorded launch per team member, for every chunk (``team.control`` says which)."""
+        m, team = self.model, self.team
+        return [
+            wp.launch(
+                self.kernel,
+                dim=1,
+                inputs=[buffers[0].buffers, buffers[1].buffers, self.neighbours.struct, m.constants, self.fluid, self.records.struct,
+                        self.scenes, team.edges, team.boundary, team.control, team.arrive, member, team.size,
+                        wp.uint64(team.yield_fn), wp.uint64(team.sleep_fn), team.busy],
+                device=m.device,
+                record_cmd=True,
+            )
+            for member in range(team.size)
+        ]
+
+    def _balance(self, state) -> None:
+        """Redraw one scene's shares before chunks 1, 2, 3, 5, 9 and then every BALANCE_EVERY chunks."""
+        self._chunks += 1
+        if self._batched or (self._chunks not in (1, 2, 3, 5, 9) and self._chunks % BALANCE_EVERY != 1):
+            return
+        n = self.model.mobile_count
+        self.team.share(self.neighbours.candidate_count.numpy()[:n] + COST_PARTICLE
+                        + COST_CONTACT * state.contact_count.numpy()[:n].astype(np.float64))
+
+    def _block_count(self) -> int:
         per = self.model.particles_per_thread
         # an ensemble's blocks lie within one scene each: it counts them (warpflow.ensemble.layout)
-        blocks = getattr(self.model, "block_count", None) or (self.model.mobile_count + per - 1) // per
-        edges = [round(blocks * t / parts) for t in range(parts + 1)]
-        return [(edges[t], edges[t + 1] - edges[t]) for t in range(parts)]
+        return getattr(self.model, "block_count", None) or (self.model.mobile_count + per - 1) // per
 
     def run(self, buffers, parity: int, count: int) -> None:
         """``count`` substeps from ``buffers[parity]``; the result is in ``buffers[(parity + count) % 2]``."""
         key = (count, parity)
         states = (buffers[parity], buffers[1 - parity])
         if self.team is not None:
-            job = self._graphs.get(key)
+            job, post = self._graphs.get("team"), self._graphs.get(key)
             if job is None:
-                job = self._launches(states, count, self._block_ranges(self.team.size), record=True)
-                self._graphs[key] = job
-            self.team.run(job)
+                job = self._graphs["team"] = self._team_launches(buffers)
+            if post is None:
+                post = self._graphs[key] = self.team.post(count, parity, max(count, self._chunk_steps))
+            self._balance(states[0])
+            self.team.run(job, post)
             return
         graph = self._graphs.get(key)
         if graph is None:
             with wp.ScopedDevice(self.model.device):
                 wp.capture_begin()
                 try:
-                    self._launches(states, count, self._block_ranges(1), record=False)
+                    self._launches(states, count)
                 finally:
                     graph = wp.capture_end()
             self._graphs[key] = graph
