@@ -88,7 +88,10 @@ def _check(scenes, positions, velocities, scales, device, dtype=wp.vec2d):
             assert a.shape == b.shape == (averager.layer_count,) and a.dtype == b.dtype == np.float64, name
             assert a.tobytes() == b.tobytes(), (k, name)
             assert not a.flags.writeable
-        if n:
+        layers, diameter, _, bed_y, depth = scenes[k][:5]
+        y = positions[part, 1].astype(np.float64)
+        inside = np.isfinite(y) & (y + diameter / 2 > bed_y) & (y - diameter / 2 < bed_y + depth)
+        if inside.any():  # a disc that reaches into the layers leaves area there (the test sees something)
             assert mine.area.sum() > 0.0
     return together
 
