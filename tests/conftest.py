@@ -4,6 +4,15 @@ import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
+try:  # the same examples on every run (CI must not depend on luck); WARPFLOW_HYPOTHESIS_PROFILE=explore draws new ones
+    from hypothesis import settings
+
+    settings.register_profile("deterministic", derandomize=True)
+    settings.register_profile("explore", derandomize=False)
+    settings.load_profile(os.environ.get("WARPFLOW_HYPOTHESIS_PROFILE", "deterministic"))
+except ImportError:  # pragma: no cover - hypothesis is a test extra
+    pass
+
 
 def _cuda_available() -> bool:
     try:
