@@ -248,6 +248,23 @@ def test_overwrite_replaces_only_a_store(tmp_path):
     assert (tmp_path / "real.zarr" / "zarr.json").exists()
 
 
+def test_a_store_is_a_warpflow_store_from_its_first_write(tmp_path, monkeypatch):
+    """A run killed right after the root group is created leaves a store that --overwrite may replace: the root's
+    zarr.json carries the format from its first write (not added by a second write, which a kill could miss)."""
+    seen = []
+    real_open_group = writer_module.zarr.open_group
+
+    def open_group(path, *args, **kwargs):
+        group = real_open_group(path, *args, **kwargs)
+        if kwargs.get("mode") == "w":
+            seen.append(writer_module.is_store(path))  # what a kill at this instant would leave
+        return group
+
+    monkeypatch.setattr(writer_module.zarr, "open_group", open_group)
+    FakeRun(make_scene()).attach(ZarrWriter(tmp_path / "run.zarr"))
+    assert seen == [True]
+
+
 def test_scene_output_path_is_the_default(tmp_path):
     scene = make_scene().replace(output={"path": str(tmp_path / "from_scene.zarr")})
     writer = ZarrWriter()

@@ -284,8 +284,9 @@ class ZarrWriter:
             self._reopen(view, out.chunk_outputs)
             return
         _clear_path(self.path, self.overwrite)
-        self.root = zarr.open_group(str(self.path), mode="w", zarr_format=3)
-        self.root.attrs.update(self._root_attributes(view))
+        # the root's zarr.json carries the format from its first write: a run killed at any instant leaves either
+        # no store or a warpflow store (which --overwrite may replace), never a bare zarr group it must refuse
+        self.root = zarr.open_group(str(self.path), mode="w", zarr_format=3, attributes=self._root_attributes(view))
         self._create_arrays(grid, out.chunk_outputs, view.bed_positions())
 
     def _reopen(self, view, chunk_outputs: int) -> None:
