@@ -54,3 +54,17 @@ def test_choice_options_are_those_of_derived(section, field, options):
     with pytest.raises(SceneError) as err:
         section(**{field: "no-such-option"})
     assert str(err.value).endswith("must be one of " + ", ".join(repr(o) for o in options))
+
+
+@pytest.mark.parametrize("width", [5e-324, 1e-3, 2.17e-3])
+def test_a_channel_narrower_than_a_grain_is_refused_by_the_scene(width):
+    """fluid.channel_width in (0, d): the scene refuses it before any compute (the scene fuzz found 5e-324 passing
+    the scene and failing later in the fluid); 0 (the slab) and W >= d are accepted."""
+    from warpflow.presets import preset
+
+    base = preset("paper-tau1.0")
+    d = base.particles.diameter
+    with pytest.raises(SceneError, match="fluid.channel_width"):
+        base.replace(fluid={"channel_width": width})
+    assert base.replace(fluid={"channel_width": 0.0}).fluid.channel_width == 0.0
+    assert base.replace(fluid={"channel_width": d}).fluid.channel_width == d

@@ -227,6 +227,10 @@ class Scene:
         _check_initial_speeds(self)
         if self.fluid is not None and self.fluid.depth <= 0.0:
             fail("fluid.depth", self.fluid.depth, "must be > 0")
+        if self.fluid is not None and self.fluid.channel_width != 0.0 and not self.fluid.channel_width >= d:
+            fail("fluid.channel_width", self.fluid.channel_width,
+                 f"must be 0 (the slab one diameter thick) or >= particles.diameter = {d!r} m (a grain must fit between "
+                 "the side walls)")
         if self.fluid is not None and self.domain.ambient_density != 0.0:
             fail("domain.ambient_density", self.domain.ambient_density,
                  f"must be 0 in a scene with a [fluid] (the fluid's density {self.fluid.density!r} is the ambient one)")
