@@ -8,18 +8,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from warpflow.argtypes import whole_number
+
 __all__ = ["add_commands", "export_command", "animate_command", "output_count", "window_length"]
 
 
-def output_count(text: str) -> int:
-    """argparse type: a whole number >= 1 (--every, --fps)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be a whole number >= 1") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be a whole number >= 1")
-    return value
+#: argparse type: a whole number >= 1 (--every, --fps)
+output_count = whole_number(1)
 
 
 def window_length(text: str) -> float:

@@ -17,20 +17,13 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from warpflow.argtypes import whole_number
+
 __all__ = ["add_commands", "sweep_command", "plot_sweep_command", "list_sweeps"]
 
 
-def _workers(text: str) -> int:
-    """argparse type: a whole number of workers >= 1."""
-    import argparse
-
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be a whole number of workers >= 1") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be a whole number of workers >= 1")
-    return value
+#: argparse type: a whole number of workers >= 1
+_workers = whole_number(1, "a whole number of workers")
 
 
 def add_commands(sub, epilog: str, flags, device) -> None:

@@ -13,6 +13,8 @@ import json
 import math
 from pathlib import Path
 
+from warpflow.argtypes import whole_number
+
 __all__ = ["add_validate_parser", "validate_command", "OUTPUT_NAMES", "output_refusal"]
 
 #: the files ``warpflow validate frey2014`` writes into --out
@@ -66,28 +68,9 @@ def add_validate_parser(sub, seconds, device, epilog: str, global_flags) -> None
     validate.set_defaults(func=validate_command)
 
 
-def _length(text: str) -> int:
-    import argparse
-
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer number of grain diameters >= 20") from None
-    if value < 20:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer number of grain diameters >= 20")
-    return value
-
-
-def _seed(text: str) -> int:
-    import argparse
-
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer >= 0") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be an integer >= 0")
-    return value
+#: argparse types of --length and --seed
+_length = whole_number(20, "an integer number of grain diameters")
+_seed = whole_number(0, "an integer")
 
 
 def validate_command(args) -> int:
