@@ -43,3 +43,17 @@ def contact_duration(gap, dt):
     t_in = (first - 1) + gap[first - 1] / (gap[first - 1] - gap[first])
     t_out = last + gap[last] / (gap[last] - gap[last + 1])
     return (t_out - t_in) * dt
+
+
+def drag_scene(positions, velocities, fluid, device="cpu"):
+    """Given grains in a fluid on a 12 degree slope of L = 0.1 m over one bed sphere, force records on: the scene
+    of the kernel-against-numpy drag tests."""
+    return Scene(
+        domain=DomainSpec(length=0.1, slope=12.0),
+        particles=ParticleSpec(placement="given", positions=tuple(map(tuple, positions)),
+                               velocities=tuple(map(tuple, velocities))),
+        bed=BedSpec(placement="given", positions=((0.05 + 0.75 * D, -0.5 * D - 2.5e-3),)),
+        fluid=fluid,
+        numerics=NumericsSpec(device=device),
+        output=OutputSpec(forces=True),
+    )

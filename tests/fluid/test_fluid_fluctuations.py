@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 import pytest
-from dem_scenes import D
+from dem_scenes import D, drag_scene
 
 from warpflow.coupling import fluid_params
 from warpflow.fluid import particle_drag, solve_fluid
@@ -32,7 +32,7 @@ from warpflow.fluid.fluctuations import (
     turbulent_stress,
 )
 from warpflow.fluid.params import FluidParams
-from warpflow.scene import BedSpec, DomainSpec, FluidSpec, NumericsSpec, OutputSpec, ParticleSpec, Scene
+from warpflow.scene import FluidSpec
 from warpflow.simulation import Simulation
 
 N = 200_000
@@ -162,14 +162,7 @@ def test_kernel_drag_with_fluctuations_matches_the_numpy_reference(device):
     pos = pos + rng.uniform(-0.1, 0.1, pos.shape) * D
     vel = rng.normal(0.0, 0.2, pos.shape)
     fluid = FluidSpec(depth=0.02, drag_law="dallavalle", turbulent_fluctuations="random_walk")
-    scene = Scene(
-        domain=DomainSpec(length=length, slope=12.0),
-        particles=ParticleSpec(placement="given", positions=tuple(map(tuple, pos)), velocities=tuple(map(tuple, vel))),
-        bed=BedSpec(placement="given", positions=((0.05 + 0.75 * D, -0.5 * D - 2.5e-3),)),
-        fluid=fluid,
-        numerics=NumericsSpec(device=device),
-        output=OutputSpec(forces=True),
-    )
+    scene = drag_scene(pos, vel, fluid, device)
     sim = Simulation(scene)
     walk = sim.fluid.fluctuations
     assert walk is not None

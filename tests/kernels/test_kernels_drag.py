@@ -11,13 +11,13 @@
 
 import numpy as np
 import pytest
-from dem_scenes import D, wet_scene
+from dem_scenes import D, drag_scene, wet_scene
 
 from warpflow.coupling import fluid_params
 from warpflow.fluid import particle_drag
 from warpflow.fluid.params import FluidParams
 from warpflow.presets import preset
-from warpflow.scene import BedSpec, DomainSpec, FluidSpec, NumericsSpec, OutputSpec, ParticleSpec, Scene
+from warpflow.scene import FluidSpec, Scene
 from warpflow.simulation import Simulation
 
 
@@ -40,14 +40,7 @@ def test_kernel_drag_matches_the_numpy_reference(fluid, device):
     pos = np.array(pos) + rng.uniform(-0.1, 0.1, (len(pos), 2)) * D
     pos = pos[pos[:, 1] > -0.5 * D]
     vel = rng.normal(0.0, 0.2, pos.shape)
-    scene = Scene(
-        domain=DomainSpec(length=length, slope=12.0),
-        particles=ParticleSpec(placement="given", positions=tuple(map(tuple, pos)), velocities=tuple(map(tuple, vel))),
-        bed=BedSpec(placement="given", positions=((0.05 + 0.75 * D, -0.5 * D - 2.5e-3),)),
-        fluid=fluid,
-        numerics=NumericsSpec(device=device),
-        output=OutputSpec(forces=True),
-    )
+    scene = drag_scene(pos, vel, fluid, device)
     sim = Simulation(scene)
     sim.run(steps=1)  # the first fluid solve, then one substep with drag
     state_y, state_u, state_v = pos[:, 1], vel[:, 0], vel[:, 1]
