@@ -26,6 +26,9 @@ from dataclasses import asdict
 from pathlib import Path
 
 _NONE = {"fluid": {"side_wall_friction": "none"}}
+#: the grains' friction on the side walls at its geometric bound: mu_w = 0.4 (Maurin et al.'s grain-wall
+#: friction), beta = (W - d)/d = 0.5 mm / 6 mm (every contact force's spanwise part as large as it can be)
+_GRAIN_WALLS = {"contact": {"side_wall_friction_coefficient": 0.4, "side_wall_load_fraction": 0.5 / 6.0}}
 
 
 def _with(base: dict, **section_changes) -> dict:
@@ -52,6 +55,9 @@ VARIANTS = {
                          "random walk with u' and v' independent"),
     "walls-none": (_NONE, None, None, "no side-wall friction on the fluid"),
     "walls-laminar": ({"fluid": {"side_wall_friction": "laminar"}}, None, None, "laminar side walls (the lower bound)"),
+    "grain-walls": (_GRAIN_WALLS, None, None, "the grains' friction on the side walls at its bound (mu_w 0.4, beta (W - d)/d)"),
+    "none-grain-walls": (_with(_NONE, **_GRAIN_WALLS), None, None,
+                         "no side-wall friction on the fluid, the grains' side-wall friction at its bound"),
     "none-slab": (_with(_NONE, fluid={"channel_width": 0.0}), None, None,
                   "no side walls, no width conversion (phi and the drag reaction over the slab d)"),
     "none-phimax-0.49": (_with(_NONE, fluid={"max_volume_fraction": 0.49}), None, None,

@@ -99,6 +99,7 @@ def substep_types(scalar):
         drag_coefficient: scalar
         viscosity: scalar
         hindrance_exponent: scalar
+        side_wall_friction: scalar
         particles_per_thread: int
         mobile_count: int
         slots: int
@@ -169,6 +170,7 @@ def make_step_kernel(
     flat_wall: bool = False,
     batched: bool = False,
     turbulent_fluctuations: bool = False,
+    side_wall_friction: bool = False,
     team: bool = False,
 ):
     """The fused substep kernel for one set of compile-time options.
@@ -204,6 +206,11 @@ def make_step_kernel(
             ``Constants``, ``Fluid`` and ``Records`` (the launch-wide ones are
             not read); the particles of a scene whose ``active`` is 0 are left
             as they are.
+        side_wall_friction: the grains' Coulomb friction on the side walls of a
+            narrow channel: a normal load ``side_wall_friction`` (mu_w beta) times
+            the sum of the grain's compressive contact normal forces, applied
+            implicitly after the other forces (it stops the grain's velocity,
+            never reverses it); its force goes into the bed row.
         turbulent_fluctuations: the drag's slip gains the grain's fluctuation
             ``fluid.fluctuation[i - fluid.first_particle]`` (the random walk of
             ``warpflow.fluid.fluctuations``).
@@ -264,7 +271,8 @@ def make_step_kernel(
         """Eqs (1)-(4) over i's candidates; writes i's new history into ``dst``.
 
         Returns (force from particles, force from the bed, torque, contacts
-        found, worst overlap, Love-Weber stress share).
+        found, worst overlap, Love-Weber stress share, sum of the compressive
+        normal forces: only with ``side_wall_friction``, else 0).
         """
         contact_diameter_sq = scalar(4.0) * c.radius * c.radius
         force_particles = vec2(scalar(0.0), scalar(0.0))
@@ -274,6 +282,7 @@ def make_step_kernel(
         new_count = int(0)
         worst_overlap = scalar(0.0)
         stress = vec3(scalar(0.0), scalar(0.0), scalar(0.0))
+        load = scalar(0.0)
         for n in range(lists.candidate_count[i]):
             j = int(lists.candidates[slot_at(i, n, c.mobile_count, lists.capacity)])
             # ordered pair (a, b) = (lower, higher index): both particles compute the same numbers
@@ -310,7 +319,10 @@ def make_step_kernel(
                         # which is -F (x) offset for both particles of the pair
                         stress -= scalar(0.5) * vec3(force_on_b[0] * offset[0], force_on_b[0] * offset[1], force_on_b[1] * offset[1])
                 torque += c.radius * force_s
-                keep_contact(i, j, new_count, spring_n, spring_s, impulse, wp.dot(force_on_b, offset) / distance, dst, c)
+                force_n = wp.dot(force_on_b, offset) / distance
+                if wp.static(side_wall_friction):
+                    load += wp.max(force_n, scalar(0.0))
+                keep_contact(i, j, new_count, spring_n, spring_s, impulse, force_n, dst, c)
                 new_count += 1
         if wp.static(flat_wall):
             height = x_i[1] - c.bed_top
@@ -329,9 +341,11 @@ def make_step_kernel(
                 )
                 force_bed -= force_on_wall
                 torque += c.radius * force_s
+                if wp.static(side_wall_friction):
+                    load += wp.max(-force_on_wall[1], scalar(0.0))
                 keep_contact(i, WALL_PARTNER, new_count, spring_n, spring_s, impulse, -force_on_wall[1], dst, c)
                 new_count += 1
-        return force_particles, force_bed, torque, new_count, worst_overlap, stress
+        return force_particles, force_bed, torque, new_count, worst_overlap, stress, load
 
     @wp.func
     def emit_collisions(i: int, x_i: vec2, old_count: int, new_count: int, src: Buffers, dst: Buffers, c: Constants, rec: Records, step_in_chunk: int):
@@ -410,7 +424,7 @@ def make_step_kernel(
         v_i = src.velocities[i]
         w_i = src.spins[i]
         old_count = src.contact_count[i]
-        force_particles, force_bed, torque, new_count, worst_overlap, stress = contact_forces(i, x_i, v_i, w_i, src, dst, lists, c)
+        force_particles, force_bed, torque, new_count, worst_overlap, stress, load = contact_forces(i, x_i, v_i, w_i, src, dst, lists, c)
         if new_count > c.slots:
             add(rec.flags, FLAG_SLOTS, 1)
             minimum(rec.flags, FLAG_SLOTS_PARTICLE, i)
@@ -420,6 +434,15 @@ def make_step_kernel(
             emit_collisions(i, x_i, old_count, new_count, src, dst, c, rec, step_in_chunk)
         gravity, drag = body_forces(i, x_i, v_i, c, fluid)
         total = force_particles + force_bed + gravity + drag
+        # symplectic Euler (the velocity; x below, wrapped into [0, L))
+        v_new = v_i + total * (c.inverse_mass * c.dt)
+        if wp.static(side_wall_friction):
+            # Coulomb friction mu_w N_w against the velocity the other forces give, capped at stopping the grain
+            speed = wp.length(v_new)
+            stop = c.side_wall_friction * load * c.inverse_mass * c.dt
+            slowed = v_new * wp.where(speed > stop, (speed - stop) / speed, scalar(0.0))
+            force_bed += (slowed - v_new) / (c.inverse_mass * c.dt)
+            v_new = slowed
         if wp.static(record_forces):
             rec.forces[i, FORCE_PARTICLES] = force_particles
             rec.forces[i, FORCE_BED] = force_bed
@@ -430,8 +453,6 @@ def make_step_kernel(
             rec.force_sums[i, FORCE_DRAG] = rec.force_sums[i, FORCE_DRAG] + drag
             rec.force_sums[i, FORCE_GRAVITY] = rec.force_sums[i, FORCE_GRAVITY] + gravity
             rec.contact_stress_sums[i] = rec.contact_stress_sums[i] + stress
-        # symplectic Euler, x wrapped into [0, L)
-        v_new = v_i + total * (c.inverse_mass * c.dt)
         w_new = w_i + torque * (c.inverse_inertia * c.dt)
         x_new = x_i + v_new * c.dt
         # wrapped into [0, L); the periodic image count (one array, only thread i touches entry i)

@@ -73,12 +73,14 @@ WET = Scene(domain=DomainSpec(length=0.2, slope=12.0), particles=ParticleSpec(co
 
 
 @pytest.mark.cpu_only(TEAM)
-@pytest.mark.parametrize("scene", ["dry", "dry+forces", "wet", "wet+forces", "flat+collisions+forces"])
+@pytest.mark.parametrize("scene", ["dry", "dry+forces", "wet", "wet+forces", "flat+collisions+forces", "wet+forces+side_walls"])
 def test_two_cpu_threads_give_bit_identical_results(scene, device):
     """A team of two (each member's chunk kernel over its share of the particles, a native barrier
     between substeps) against one thread: state, history, flags, records, events, the fluid."""
     base = {"dry": DRY, "wet": WET, "flat": DRY.replace(domain={"length": 0.1}, bed={"placement": "flat"})}[scene.split("+")[0]]
     base = base.replace(output={"forces": "+forces" in scene, "collisions": "+collisions" in scene})
+    if "+side_walls" in scene:
+        base = base.replace(contact={"side_wall_friction_coefficient": 0.4, "side_wall_load_fraction": 0.08})
     assert len(base.particle_positions()) > 128
     one, _ = _team_run(base, 1, 5000, device)
     two, sim = _team_run(base, 2, 5000, device)

@@ -148,6 +148,7 @@ class Model:
             "drag_coefficient": fl.drag_coefficient if fl else 0.0,
             "viscosity": fl.kinematic_viscosity if fl else 1.0,
             "hindrance_exponent": fl.hindrance_exponent if fl else 0.0,
+            "side_wall_friction": scene.contact.side_wall_friction,
         }
         for name, value in values.items():
             setattr(k, name, s(value))

@@ -269,6 +269,7 @@ class Stepper:
             check_stability=check_stability,
             slot_major=model.slot_major,
             flat_wall=scene.bed.placement == "flat",
+            side_wall_friction=scene.contact.side_wall_friction > 0.0,
             batched=scenes is not None,
             turbulent_fluctuations=bool(fl and fl.turbulent_fluctuations != "none" and fl.drag_law != "none"),
             team=size > 1,

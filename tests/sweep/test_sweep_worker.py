@@ -75,3 +75,21 @@ def test_each_worker_of_a_cuda_sweep_gets_its_own_card():
     assert pinned_device("cuda:2", 4, 1) == "cuda:2" and pinned_device("cpu", 4, 1) == "cpu"
     assert pinned_device("cuda", 4, "tcp-worker-a") == "cuda"  # an external cluster's worker named otherwise
     assert pinned_device("cuda", 4) == "cuda"  # not inside a dask worker
+
+
+def test_an_ensemble_of_points_reports_its_progress(tmp_path, monkeypatch, capsys):
+    """progress=True: the worker's ensemble writes progress lines (here one per chunk: log_every = 0) on stderr."""
+    import functools
+
+    import warpflow.ensemble.ensemble as ensemble_module
+    from warpflow.writers import ProgressBar
+
+    monkeypatch.setattr(ensemble_module, "ProgressBar", functools.partial(ProgressBar, log_every=0.0))
+    tasks = [PointTask(f"p{k:04d}", SCENE.replace(numerics={"seed": k}).to_toml(), 200, str(tmp_path / f"p{k:04d}")) for k in range(2)]
+    results = run_points(tasks, "cpu", ensemble=True, progress=True)
+    assert [r.status for r in results] == ["done", "done"]
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.startswith("warpflow: t = ")]
+    assert len(lines) >= 5 and lines[-1].startswith("warpflow: t = 0.0002 s:") and "(100%)" in lines[-1]
+    quiet = run_points([PointTask("q", SCENE.to_toml(), 200, str(tmp_path / "q")), PointTask("r", SCENE.to_toml(), 200, str(tmp_path / "r"))],
+                       "cpu", ensemble=True)
+    assert [r.status for r in quiet] == ["done", "done"] and "warpflow: t = " not in capsys.readouterr().err

@@ -8,7 +8,8 @@ one substep clock, with one chunk schedule.  So they must agree on:
 - every compile-time option of the substep kernel: ``contact.slip_dashpot``,
   ``contact.tensile_normal``, a fluid or none, ``fluid.drag_law``, hindrance on
   or off (``fluid.hindrance_exponent > 0``), ``fluid.above_surface``, the flat
-  wall (``bed.placement = "flat"`` or not), ``output.forces`` and
+  wall (``bed.placement = "flat"`` or not), the grains' side-wall friction on or
+  off (``contact.side_wall_friction_coefficient > 0``), ``output.forces`` and
   ``output.collisions``;
 - the clock and the schedule: ``numerics.time_step``, ``fluid.update_interval``,
   ``output.interval``, ``output.profiles``, ``numerics.chunk_steps``;
@@ -59,6 +60,10 @@ def _hindrance(scene):
     return f"on ({fl.hindrance_exponent})" if fl.hindrance_exponent > 0.0 else "off (0.0)"
 
 
+def _side_walls(scene):
+    return "on" if scene.contact.side_wall_friction > 0.0 else "off"
+
+
 def _flat_wall(scene):
     return scene.bed.placement if scene.bed.placement == "flat" else f"{scene.bed.placement} (no flat wall)"
 
@@ -78,6 +83,7 @@ AGREEING_FIELDS: tuple[tuple[str, Callable, str], ...] = (
     ("fluid.above_surface", _fluid("above_surface"), _COMPILED),
     ("fluid.turbulent_fluctuations", _fluid("turbulent_fluctuations"), _COMPILED),
     ("bed.placement", _flat_wall, "the flat wall is " + _COMPILED),
+    ("contact.side_wall_friction_coefficient", _side_walls, "the grains' side-wall friction on or off is " + _COMPILED),
     ("output.forces", lambda s: s.output.forces, _COMPILED),
     ("output.collisions", lambda s: s.output.collisions, _COMPILED),
     ("output.profiles", lambda s: s.output.profiles, _CLOCK),

@@ -32,7 +32,7 @@ _CONSTANT_FIELDS = (
     "length", "radius", "normal_stiffness", "tangential_stiffness", "normal_damping", "tangential_damping", "cohesion",
     "tan_friction", "inverse_mass", "inverse_inertia", "weight", "dry_weight", "dt", "soft_displacement_sq",
     "stale_displacement_sq", "max_overlap", "bed_top", "layer_height", "surface", "drag_prefactor", "drag_coefficient",
-    "viscosity", "hindrance_exponent", "particles_per_thread", "mobile_count", "slots",
+    "viscosity", "hindrance_exponent", "side_wall_friction", "particles_per_thread", "mobile_count", "slots",
 )
 
 

@@ -136,6 +136,16 @@ class ContactSpec:
         friction_coefficient: the friction form of eq (4): mu = tan(phi) [-],
             >= 0; 0 (default) means friction_angle gives it.  With mu > 0,
             phi = atan(mu) and friction_angle must be left at its default.
+        side_wall_friction_coefficient: mu_w, the Coulomb friction of the grains
+            on the side walls of a narrow channel (model.md [choice], off in the
+            paper's 2D model) [-], >= 0; 0 (default): none.
+        side_wall_load_fraction: beta, the closure of the walls' normal load in
+            2D: N_w = beta * sum of the grain's compressive contact normal forces
+            (the spanwise part of contact forces between spheres offset across
+            the channel; (W - d)/d is its geometric bound in a channel of width
+            W) [-], in [0, 1].  The friction mu_w N_w opposes the grain's
+            velocity, implicitly (it stops a grain, never reverses it: static
+            friction holds exactly).  Both or neither must be > 0.
     """
 
     normal_stiffness: float = 2.0e4
@@ -148,6 +158,8 @@ class ContactSpec:
     tensile_normal: str = "allow"
     restitution: float = 0.0
     friction_coefficient: float = 0.0
+    side_wall_friction_coefficient: float = 0.0
+    side_wall_load_fraction: float = 0.0
 
     def __post_init__(self):
         positive("contact.normal_stiffness", self.normal_stiffness)
@@ -160,6 +172,13 @@ class ContactSpec:
         choice("contact.tensile_normal", self.tensile_normal, ("allow", "clamp"))
         in_range("contact.restitution", self.restitution, 0.0, 1.0, closed_high=True)
         non_negative("contact.friction_coefficient", self.friction_coefficient)
+        non_negative("contact.side_wall_friction_coefficient", self.side_wall_friction_coefficient)
+        in_range("contact.side_wall_load_fraction", self.side_wall_load_fraction, 0.0, 1.0, closed_high=True)
+        if (self.side_wall_friction_coefficient > 0.0) != (self.side_wall_load_fraction > 0.0):
+            name, value = (("contact.side_wall_load_fraction", self.side_wall_load_fraction) if self.side_wall_load_fraction == 0.0
+                           else ("contact.side_wall_friction_coefficient", self.side_wall_friction_coefficient))
+            fail(name, value, "must be > 0 together with the other of contact.side_wall_friction_coefficient and "
+                 "contact.side_wall_load_fraction (the side-wall friction needs both), or both 0 (none)")
         defaults = ContactSpec.__dataclass_fields__
         if self.restitution > 0.0:
             for name in ("normal_damping", "tangential_damping"):
@@ -169,6 +188,11 @@ class ContactSpec:
         if self.friction_coefficient > 0.0 and self.friction_angle != defaults["friction_angle"].default:
             fail("contact.friction_angle", self.friction_angle, f"is derived from contact.friction_coefficient = "
                  f"{self.friction_coefficient!r} (phi = atan(mu)): leave it out, or set contact.friction_coefficient = 0")
+
+    @property
+    def side_wall_friction(self) -> float:
+        """mu_w * beta: the side walls' friction per unit compressive contact load (0: none)."""
+        return self.side_wall_friction_coefficient * self.side_wall_load_fraction
 
     def resolved(self, mass: float, inertia: float, diameter: float) -> "ContactSpec":
         """The same law with k and eta stated: the dashpots from ``restitution``, phi from ``friction_coefficient``.

@@ -204,7 +204,8 @@ def sweep(sweep: Any, out: str | Path | None = None, *, device: str | None = Non
         batch_size: points per task handed to a worker's :func:`run_points`
             (default: 1 on the CPU; on CUDA the points left shared evenly over
             the workers, so that each worker runs its share as batched ensembles).
-        progress: log a line per finished point (the ``warpflow.sweep`` logger).
+        progress: log a line per finished point (the ``warpflow.sweep`` logger), and
+            let a worker's ensemble report its progress every 10 s (:func:`run_points`).
 
     Returns:
         a :class:`SweepReport`; failed points are in it and in the index, not raised.
@@ -259,7 +260,7 @@ def sweep(sweep: Any, out: str | Path | None = None, *, device: str | None = Non
         futures = {}
         for batch in batches:
             tasks = [PointTask(p.id, p.scene.to_toml(), p.steps, str(store.run_path(p).resolve())) for p in batch]
-            future = client.submit(run_points, tasks, device, pure=False, retries=0, key=f"warpflow-sweep-{spec.name}-{batch[0].id}-{time.time_ns()}")
+            future = client.submit(run_points, tasks, device, None, progress, pure=False, retries=0, key=f"warpflow-sweep-{spec.name}-{batch[0].id}-{time.time_ns()}")
             futures[future] = batch
         for future in as_completed(futures):
             batch = futures[future]

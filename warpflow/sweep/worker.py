@@ -112,7 +112,8 @@ def run_point(task: PointTask, device: str | None = None) -> PointResult:
                        time.process_time() - c0, worker)
 
 
-def run_points(points: Sequence[PointTask], device: str | None = None, ensemble: bool | None = None) -> list[PointResult]:
+def run_points(points: Sequence[PointTask], device: str | None = None, ensemble: bool | None = None,
+               progress: bool = False) -> list[PointResult]:
     """Run a worker's batch of points; one result per point, in order.
 
     Args:
@@ -121,6 +122,10 @@ def run_points(points: Sequence[PointTask], device: str | None = None, ensemble:
         ensemble: run the points that agree as batched ensembles (True), or one
             after another (False); None (default): ensembles on CUDA, one after
             another on the CPU (where an ensemble is no faster).
+        progress: an ensemble reports its simulated time, rate and the wall
+            time left every 10 wall seconds (on the worker's stderr, or the
+            ``warpflow.progress`` logger where logging is configured); a
+            single point reports only when it ends (the sweep's line).
     """
     points = list(points)
     device = pinned_device(device)
@@ -134,7 +139,7 @@ def run_points(points: Sequence[PointTask], device: str | None = None, ensemble:
         if len(group) == 1:
             results[group[0]] = run_point(points[group[0]], device)
         else:
-            for index, result in zip(group, _run_ensemble([points[k] for k in group], [scenes[k] for k in group])):
+            for index, result in zip(group, _run_ensemble([points[k] for k in group], [scenes[k] for k in group], progress)):
                 results[index] = result
     return results
 
@@ -212,7 +217,7 @@ def _groups(points: Sequence[PointTask], scenes) -> list[list[int]]:
     return groups
 
 
-def _run_ensemble(tasks: Sequence[PointTask], scenes) -> list[PointResult]:
+def _run_ensemble(tasks: Sequence[PointTask], scenes, progress: bool = False) -> list[PointResult]:
     """Agreeing points as one :class:`~warpflow.ensemble.Ensemble`; each point gets the ensemble's wall and CPU
     time divided by the batch size.  An ensemble that cannot be built or run falls back to single runs."""
     from warpflow.ensemble import Ensemble
@@ -228,7 +233,7 @@ def _run_ensemble(tasks: Sequence[PointTask], scenes) -> list[PointResult]:
             writers.append(ZarrWriter(task.store, overwrite=True))
         ens.attach_all(writers)
         try:
-            runs = ens.run(steps=tasks[0].steps, raise_on_failure=False)
+            runs = ens.run(steps=tasks[0].steps, raise_on_failure=False, progress=progress)
         finally:
             ens.close()
     except Exception:  # noqa: BLE001 - e.g. a store path that is not a warpflow store: each point alone says why
