@@ -58,6 +58,9 @@ VARIANTS = {
     "grain-walls": (_GRAIN_WALLS, None, None, "the grains' friction on the side walls at its bound (mu_w 0.4, beta (W - d)/d)"),
     "none-grain-walls": (_with(_NONE, **_GRAIN_WALLS), None, None,
                          "no side-wall friction on the fluid, the grains' side-wall friction at its bound"),
+    "none-grain-walls-third": (_with(_NONE, contact={"side_wall_friction_coefficient": 0.4, "side_wall_load_fraction": 0.5 / 18.0}),
+                               None, None, "no side-wall friction on the fluid, the grains' side-wall friction with "
+                               "beta = (W - d)/(3 d), the mean offset of two grains placed at random across the channel"),
     "none-slab": (_with(_NONE, fluid={"channel_width": 0.0}), None, None,
                   "no side walls, no width conversion (phi and the drag reaction over the slab d)"),
     "none-phimax-0.49": (_with(_NONE, fluid={"max_volume_fraction": 0.49}), None, None,

@@ -27,6 +27,7 @@ import warp as wp
 
 from warpflow import diagnosis
 from warpflow.coupling import FluidCoupler, fluid_struct
+from warpflow.interrupts import TORN_MESSAGE, between_chunks
 from warpflow.kernels.layout import FLAG_REBUILD, FLAG_SLOTS, FLAG_STALE, FLAG_UNSTABLE
 from warpflow.model import Model
 from warpflow.neighbours import NeighbourList
@@ -109,6 +110,7 @@ class Simulation:
         # a replay copy of the chunk's first state, only where a chunk may be replayed (event overflow)
         self._replay = m.state() if scene.output.collisions else None
         self._rebuild_due = True
+        self._torn = False  # a second Ctrl-C stopped a chunk midway (warpflow.interrupts)
         self._events: list = []
         self._events_pending = 0  # events the last chunk emitted
         self._interval_cache: dict = {}
@@ -423,6 +425,8 @@ class Simulation:
             raise_on_failure: raise :class:`SimulationError` when the run stops early.
         """
         m = self.model
+        if self._torn:
+            raise RuntimeError(f"this Simulation {TORN_MESSAGE}")
         if (duration is None) == (steps is None):
             raise ValueError("run() takes exactly one of duration [s] or steps")
         if steps is None:
@@ -441,48 +445,54 @@ class Simulation:
         if progress:
             bar = ProgressBar()
             bar.open(self.view)
+        interrupts = None
         try:
-            if self.fluid is not None and self.step == 0 and not self.fluid.solved:
-                self._fluid_update()
-            self._initial_outputs()
-            while self.step < target:
-                k = min(self._chunk_length(), target - self.step)
-                if m.mobile_count == 0:
-                    self.step += k  # fluid alone: jump to the next event
-                else:
-                    if self._rebuild_due:
-                        self.rebuild()
-                    t0 = time.perf_counter()
-                    flags = self._run_chunk(k)
-                    self.step += k
-                    self.timings["dem"] += time.perf_counter() - t0
-                    if flags[FLAG_UNSTABLE] or flags[FLAG_SLOTS] or flags[FLAG_STALE]:
-                        status, message = diagnosis.diagnose(self, flags, k)
-                        break
-                    if self.scene.output.collisions:
-                        stop = self._take_events()
-                        if stop is not None:
-                            status, message = stop
-                            break
-                    if flags[FLAG_REBUILD]:
-                        self._rebuild_due = True
-                        self.records.clear_rebuild_flag(flags)
-                if self.fluid is not None and self.step % self.scene.fluid.update_interval == 0:
+            with between_chunks() as interrupts:
+                if self.fluid is not None and self.step == 0 and not self.fluid.solved:
                     self._fluid_update()
-                t0 = time.perf_counter()
-                fired = False
-                for w in self.writers:
-                    if w.every_steps is None or self.step % w.every_steps == 0:
-                        w.write(self.view)
-                        fired = fired or w.every_steps is not None
-                if fired:
-                    self._end_interval()
-                self._checkpoint(final=False)
-                self.timings["output"] += time.perf_counter() - t0
-                if bar is not None:
-                    bar.write(self.view)
+                self._initial_outputs()
+                while self.step < target:
+                    k = min(self._chunk_length(), target - self.step)
+                    if m.mobile_count == 0:
+                        self.step += k  # fluid alone: jump to the next event
+                    else:
+                        if self._rebuild_due:
+                            self.rebuild()
+                        t0 = time.perf_counter()
+                        flags = self._run_chunk(k)
+                        self.step += k
+                        self.timings["dem"] += time.perf_counter() - t0
+                        if flags[FLAG_UNSTABLE] or flags[FLAG_SLOTS] or flags[FLAG_STALE]:
+                            status, message = diagnosis.diagnose(self, flags, k)
+                            break
+                        if self.scene.output.collisions:
+                            stop = self._take_events()
+                            if stop is not None:
+                                status, message = stop
+                                break
+                        if flags[FLAG_REBUILD]:
+                            self._rebuild_due = True
+                            self.records.clear_rebuild_flag(flags)
+                    if self.fluid is not None and self.step % self.scene.fluid.update_interval == 0:
+                        self._fluid_update()
+                    t0 = time.perf_counter()
+                    fired = False
+                    for w in self.writers:
+                        if w.every_steps is None or self.step % w.every_steps == 0:
+                            w.write(self.view)
+                            fired = fired or w.every_steps is not None
+                    if fired:
+                        self._end_interval()
+                    self._checkpoint(final=False)
+                    self.timings["output"] += time.perf_counter() - t0
+                    if bar is not None:
+                        bar.write(self.view)
+                    interrupts.check()  # a Ctrl-C of this chunk: raised now, with the chunk whole
         except diagnosis.RECOVERABLE as error:
             status, message = diagnosis.from_exception(self, error)
+        except KeyboardInterrupt:
+            self._torn = interrupts is not None and interrupts.torn
+            raise
         finally:
             if bar is not None:
                 bar.close()

@@ -43,6 +43,7 @@ from warpflow.model import Model
 from warpflow.records import RunStatus, SimulationError
 from warpflow.simulation import RunResult
 from warpflow.stepper import Stepper
+from warpflow.interrupts import TORN_MESSAGE, between_chunks
 from warpflow.writers import ProgressBar
 
 __all__ = ["Ensemble", "SceneRun", "EnsembleError"]
@@ -106,6 +107,7 @@ class Ensemble:
         self.stepper = Stepper(m, self.neighbours, self.records, self._fluid_structs[0], check_stability, scenes=self.scenes_struct)
         self._replay = m.state() if scenes[0].output.collisions else None
         self._rebuild_due = np.ones(len(scenes), dtype=bool)
+        self._torn = False  # a second Ctrl-C stopped a chunk midway (warpflow.interrupts)
         self.results: list[RunResult] = []
         self.counters = {"event_regrowths": 0}
         self.timings = {"dem": 0.0, "rebuild": 0.0, "fluid": 0.0, "output": 0.0}
@@ -317,6 +319,8 @@ class Ensemble:
             One :class:`~warpflow.simulation.RunResult` per scene (also :attr:`results`).
         """
         m = self.model
+        if self._torn:
+            raise RuntimeError(f"this Ensemble {TORN_MESSAGE}")
         if (duration is None) == (steps is None):
             raise ValueError("run() takes exactly one of duration [s] or steps")
         if steps is None:
@@ -340,48 +344,54 @@ class Ensemble:
             bar = ProgressBar()
             bar.open(_Clock(self))
         wet = self.scenes[0].fluid is not None
+        interrupts = None
         try:
-            if wet and self.step == 0:
-                self._freeze(self._fluid_updates([r for r in self._active() if not r.fluid.solved]))
-            for run in self._active():
-                run._initial_outputs()
-            while self.step < target and self._active():
-                k = min(self._chunk_length(), target - self.step)
-                if m.mobile_count == 0:
-                    self.step += k
-                else:
-                    self._rebuild()
-                    t0 = time.perf_counter()
-                    flags = self._run_chunk(k)
-                    self.step += k
-                    self.timings["dem"] += time.perf_counter() - t0
-                    failed = []
+            with between_chunks() as interrupts:
+                if wet and self.step == 0:
+                    self._freeze(self._fluid_updates([r for r in self._active() if not r.fluid.solved]))
+                for run in self._active():
+                    run._initial_outputs()
+                while self.step < target and self._active():
+                    k = min(self._chunk_length(), target - self.step)
+                    if m.mobile_count == 0:
+                        self.step += k
+                    else:
+                        self._rebuild()
+                        t0 = time.perf_counter()
+                        flags = self._run_chunk(k)
+                        self.step += k
+                        self.timings["dem"] += time.perf_counter() - t0
+                        failed = []
+                        for run in self._active():
+                            f = flags[run.index]
+                            run.step = self.step
+                            if f[FLAG_UNSTABLE] or f[FLAG_SLOTS] or f[FLAG_STALE]:
+                                run._fail(*diagnosis.diagnose(run, self._local_flags(run.index, f), k))
+                                failed.append(run)
+                        if self.scenes[0].output.collisions:
+                            for run, events in zip(self.runs, self.records.take_scene_events(m.dt, m.layout)):
+                                if run.active and len(events):
+                                    run._events.append(events)
+                        for run in self._active():
+                            if flags[run.index][FLAG_REBUILD]:
+                                self._rebuild_due[run.index] = True
+                        self.records.reset_scene_flags(flags, [run.index for run in failed])
+                        self._freeze(failed)
                     for run in self._active():
-                        f = flags[run.index]
                         run.step = self.step
-                        if f[FLAG_UNSTABLE] or f[FLAG_SLOTS] or f[FLAG_STALE]:
-                            run._fail(*diagnosis.diagnose(run, self._local_flags(run.index, f), k))
-                            failed.append(run)
-                    if self.scenes[0].output.collisions:
-                        for run, events in zip(self.runs, self.records.take_scene_events(m.dt, m.layout)):
-                            if run.active and len(events):
-                                run._events.append(events)
+                    if wet and self.step % self.scenes[0].fluid.update_interval == 0:
+                        self._freeze(self._fluid_updates(self._active()))
+                    t0 = time.perf_counter()
                     for run in self._active():
-                        if flags[run.index][FLAG_REBUILD]:
-                            self._rebuild_due[run.index] = True
-                    self.records.reset_scene_flags(flags, [run.index for run in failed])
-                    self._freeze(failed)
-                for run in self._active():
-                    run.step = self.step
-                if wet and self.step % self.scenes[0].fluid.update_interval == 0:
-                    self._freeze(self._fluid_updates(self._active()))
-                t0 = time.perf_counter()
-                for run in self._active():
-                    run._write_outputs()
-                self._checkpoint(self._active(), final=False)
-                self.timings["output"] += time.perf_counter() - t0
-                if bar is not None:
-                    bar.write(_Clock(self))
+                        run._write_outputs()
+                    self._checkpoint(self._active(), final=False)
+                    self.timings["output"] += time.perf_counter() - t0
+                    if bar is not None:
+                        bar.write(_Clock(self))
+                    interrupts.check()  # a Ctrl-C of this chunk: raised now, with the chunk whole
+        except KeyboardInterrupt:
+            self._torn = interrupts is not None and interrupts.torn
+            raise
         finally:
             if bar is not None:
                 bar.close()

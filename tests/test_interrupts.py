@@ -1,0 +1,91 @@
+"""Ctrl-C between chunks (warpflow/interrupts.py): a run interrupted anywhere in a chunk goes on bit-identical.
+
+A real SIGINT is sent from inside a chunk's bookkeeping, right after the substeps (before the step counter,
+the rebuild flag, the fluid update and the writers: where an interrupt used to leave a state that a later
+run() continued from wrongly); the run raises KeyboardInterrupt at the chunk's end, and running the remaining
+substeps gives the numbers of a run never interrupted.  A second SIGINT stops at once and marks the object torn.
+"""
+
+import os
+import signal
+
+import numpy as np
+import pytest
+
+from warpflow.ensemble import Ensemble
+from warpflow.scene import DomainSpec, FluidSpec, NumericsSpec, ParticleSpec, Scene
+from warpflow.simulation import Simulation
+
+# a wet layer released from its lattice: rebuilds every few chunks, a fluid update every 4 chunks
+SCENE = Scene(domain=DomainSpec(length=0.05, slope=12.0), particles=ParticleSpec(concentration=0.35, depth=0.008),
+              fluid=FluidSpec(depth=0.016, layer_count=16, update_interval=80), numerics=NumericsSpec(time_step=5e-6))
+STEPS = 3000
+
+
+def _interrupt_after_chunks(runner, every: int, signals: int = 1):
+    """Wrap ``runner._run_chunk``: after every ``every``-th chunk's substeps, send ``signals`` SIGINTs."""
+    original = runner._run_chunk
+    calls = [0]
+
+    def run_chunk(count):
+        flags = original(count)
+        calls[0] += 1
+        if calls[0] % every == 0:
+            for _ in range(signals):
+                os.kill(os.getpid(), signal.SIGINT)
+        return flags
+
+    runner._run_chunk = run_chunk
+
+
+def _run_through_interrupts(runner, steps):
+    interrupted = 0
+    start = runner.step
+    while runner.step < start + steps:
+        try:
+            runner.run(steps=start + steps - runner.step)
+        except KeyboardInterrupt:
+            interrupted += 1
+    return interrupted
+
+
+def test_a_simulation_interrupted_after_any_chunk_goes_on_bit_identical():
+    plain = Simulation(SCENE)
+    plain.run(steps=STEPS)
+    interrupted = Simulation(SCENE)
+    _interrupt_after_chunks(interrupted, every=7)
+    count = _run_through_interrupts(interrupted, STEPS)
+    assert count > 10 and interrupted.step == STEPS
+    assert plain.counters["rebuilds"] >= 4 and interrupted.counters["rebuilds"] == plain.counters["rebuilds"]
+    assert interrupted.counters["fluid_solves"] == plain.counters["fluid_solves"]
+    for a, b in ((plain.positions(), interrupted.positions()), (plain.velocities(), interrupted.velocities()),
+                 (plain.spins(), interrupted.spins()), (plain.fluid.velocity, interrupted.fluid.velocity)):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_an_ensemble_interrupted_after_any_chunk_goes_on_bit_identical():
+    scenes = [SCENE, SCENE.replace(domain={"slope": 14.0}, numerics={"seed": 1})]
+    plain = Ensemble(scenes)
+    plain.run(steps=1500)
+    interrupted = Ensemble(scenes)
+    _interrupt_after_chunks(interrupted, every=5)
+    assert _run_through_interrupts(interrupted, 1500) > 10
+    for k in range(2):
+        np.testing.assert_array_equal(plain[k].positions(), interrupted[k].positions())
+        np.testing.assert_array_equal(plain[k].velocities(), interrupted[k].velocities())
+
+
+def test_a_second_ctrl_c_stops_at_once_and_the_simulation_refuses_to_go_on():
+    sim = Simulation(SCENE)
+    _interrupt_after_chunks(sim, every=3, signals=2)
+    with pytest.raises(KeyboardInterrupt):
+        sim.run(steps=STEPS)
+    assert sim.step == 2 * 20  # raised inside the third chunk's bookkeeping, before its step counter moved
+    with pytest.raises(RuntimeError, match="stopped mid-chunk by a second Ctrl-C"):
+        sim.run(steps=10)
+
+
+def test_sigint_has_its_default_handler_again_after_a_run():
+    sim = Simulation(SCENE)
+    sim.run(steps=40)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
