@@ -189,7 +189,14 @@ def main(argv=None) -> int:
     parser.add_argument("--contact-timing", default="interpolated", choices=["interpolated", "step"],
                         help="numerics.contact_timing ('step' is the first session's engine)")
     parser.add_argument("--no-stability-check", action="store_true", help="compile out the instability check (to measure its cost)")
+    parser.add_argument("--one-block", type=int, default=None, metavar="N",
+                        help="CUDA: run a chunk of a scene of at most N mobile particles as one launch of one thread block "
+                             "(warpflow.stepper.ONE_BLOCK_MAX_PARTICLES; 0: a launch per substep; default: the package's)")
     args = parser.parse_args(argv)
+    if args.one_block is not None:
+        import warpflow.stepper
+
+        warpflow.stepper.ONE_BLOCK_MAX_PARTICLES = args.one_block
     import warp as wp
 
     wp.config.quiet = True
@@ -199,7 +206,8 @@ def main(argv=None) -> int:
     else:
         sizes = args.n or ([1000, 10000, 100000] if args.device == "cpu" else [1000, 10000, 100000, 1000000, 4000000])
         cases = [(f"dense {n}", dense_layer(n, time_step=args.dt, **numerics)) for n in sizes]
-    print(header(args.device, args.precision) + f"  cpu_threads: {args.cpu_threads or 'auto'}  chunk_steps: {args.chunk_steps}  stability check: {'off' if args.no_stability_check else 'on'}")
+    print(header(args.device, args.precision) + f"  cpu_threads: {args.cpu_threads or 'auto'}  chunk_steps: {args.chunk_steps}  stability check: {'off' if args.no_stability_check else 'on'}"
+          f"  one block up to: {__import__('warpflow.stepper').stepper.ONE_BLOCK_MAX_PARTICLES} particles")
     print(f"{'case':<16} {'mobile':>9} {'bed':>7} {'steps':>7} {'wall_s':>8} {'rebuilds':>8} {'Z':>5} {'<u> m/s':>8} {'particle_steps/s':>17}")
     last = 0.0
     for name, scene in cases:

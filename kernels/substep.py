@@ -49,6 +49,7 @@ from .layout import (
     make_minimum_image,
     make_slot_index,
 )
+from .block import make_block_chunk_kernel
 from .team import make_team_chunk_kernel, shared_add, shared_min
 
 _TYPES = {}
@@ -172,6 +173,7 @@ def make_step_kernel(
     turbulent_fluctuations: bool = False,
     side_wall_friction: bool = False,
     team: bool = False,
+    one_block: bool = False,
 ):
     """The fused substep kernel for one set of compile-time options.
 
@@ -218,11 +220,16 @@ def make_step_kernel(
             (:func:`warpflow.kernels.team.make_team_chunk_kernel`): the same
             substep, the flags and the collision-event counter updated with
             atomics that hold across CPU threads.
+        one_block: the chunk kernel of one CUDA thread block instead
+            (:func:`warpflow.kernels.block.make_block_chunk_kernel`): all the
+            chunk's substeps in one launch, ``__syncthreads()`` between them
+            (one scene, not batched; CUDA).
 
     Returns:
         The ``wp.kernel`` ``dem_substep(src, dst, lists, constants, fluid,
         records, scenes, first_block, step_in_chunk, steps_left, chunk_length)``
-        (with ``team``: ``dem_team_chunk``, see :mod:`warpflow.kernels.team`).
+        (with ``team``: ``dem_team_chunk``, see :mod:`warpflow.kernels.team`;
+        with ``one_block``: ``dem_block_chunk``, see :mod:`warpflow.kernels.block`).
     """
     types = substep_types(scalar)
     Constants, Buffers, Lists, Fluid, Records, Slot, Scenes = (
@@ -502,6 +509,10 @@ def make_step_kernel(
 
     if team:
         return make_team_chunk_kernel(types, block_substep, particle_substep, batched)
+    if one_block:
+        if batched:
+            raise ValueError("one_block: one scene only (an ensemble's blocks fill the device)")
+        return make_block_chunk_kernel(types, particle_substep)
 
     @wp.kernel(enable_backward=False, module="unique", module_options={"optimization_level": 3})
     def dem_substep(

@@ -1,11 +1,13 @@
 """The stepper (warpflow/stepper.py): chunks of substeps as one captured graph per (count, parity), bit-reproducible,
 and the CPU team (each member's chunk kernel over its range of particles, a native barrier between substeps),
 bit-identical to one thread: dry and coupled, with and without force records, collision events, the flags of
-an unstable run, any chunk length.  The barrier and the atomics themselves: tests/kernels/test_kernels_team.py."""
+an unstable run, any chunk length; on CUDA the one-block chunk of a small scene against a launch per substep.
+The barrier and the atomics themselves: tests/kernels/test_kernels_team.py."""
 
 import numpy as np
 import pytest
 
+from conftest import requires_cuda
 from warpflow.scene import DomainSpec, FluidSpec, NumericsSpec, ParticleSpec, Scene
 from warpflow.simulation import RunStatus, Simulation
 from warpflow.stepper import BALANCE_EVERY
@@ -116,3 +118,25 @@ def test_a_team_stops_an_unstable_run_with_the_same_diagnosis(device):
     for key in ("velocities", "spins", "history"):
         one[key] = two[key] = None
     _assert_same(one, two)
+
+
+@requires_cuda
+@pytest.mark.parametrize("scene", ["dry", "wet+forces", "flat+collisions+forces", "wet+side_walls"])
+def test_one_block_chunks_match_a_launch_per_substep_on_cuda(scene, monkeypatch):
+    """CUDA, a scene of <= ONE_BLOCK_MAX_PARTICLES: all the chunk's substeps in one launch of one block
+    (__syncthreads between them) give the bits of one launch per substep: state, history, records, events."""
+    import warpflow.stepper as stepper_module
+
+    base = {"dry": DRY, "wet": WET, "flat": DRY.replace(bed={"placement": "flat"})}[scene.split("+")[0]]
+    base = base.replace(domain={"length": 0.5}, output={"forces": "+forces" in scene, "collisions": "+collisions" in scene})
+    if "+side_walls" in scene:
+        base = base.replace(contact={"side_wall_friction_coefficient": 0.4, "side_wall_load_fraction": 0.08})
+    monkeypatch.setattr(stepper_module, "ONE_BLOCK_MAX_PARTICLES", 1024)
+    assert 700 < len(base.particle_positions()) <= stepper_module.ONE_BLOCK_MAX_PARTICLES
+    block, sim = _team_run(base, 1, 4000, "cuda:0")
+    assert sim.stepper.one_block and sim.stepper.block_threads % 32 == 0
+    monkeypatch.setattr(stepper_module, "ONE_BLOCK_MAX_PARTICLES", 0)
+    launches, sim = _team_run(base, 1, 4000, "cuda:0")
+    assert not sim.stepper.one_block
+    _assert_same(block, launches)
+    assert block["rebuilds"] > 3 and block["contacts"]

@@ -11,6 +11,9 @@ kept in step by native spin waits (:mod:`warpflow.kernels.team`;
 bit-identical to one thread: the substep is a gather over double-buffered
 state, and the shared counters are native atomics).  The ranges are redrawn
 between chunks so that the members take equal time (:meth:`CpuTeam.share`).
+On CUDA a scene of at most :data:`ONE_BLOCK_MAX_PARTICLES` mobile particles
+runs each chunk as one launch of one thread block (:mod:`warpflow.kernels.block`;
+bit-identical to a launch per substep).
 """
 
 from __future__ import annotations
@@ -25,13 +28,18 @@ import weakref
 import numpy as np
 import warp as wp
 
+from warpflow.kernels.block import MAX_THREADS as ONE_BLOCK_THREADS
 from warpflow.kernels.substep import make_step_kernel
 from warpflow.kernels.team import DONE, LEFT, PARKED, RECALLED, STARTING, STRIDE, post_chunk, recall_members
 
-__all__ = ["Stepper", "CpuTeam", "AUTO_THREADS_MIN_PARTICLES", "team_size"]
+__all__ = ["Stepper", "CpuTeam", "AUTO_THREADS_MIN_PARTICLES", "ONE_BLOCK_MAX_PARTICLES", "team_size"]
 
 #: numerics.cpu_threads = 0 uses every core from this many particles on
 AUTO_THREADS_MIN_PARTICLES = 4096
+#: on CUDA a single scene of at most this many mobile particles runs a chunk as one launch of one block of
+#: up to ONE_BLOCK_THREADS threads (0: never; the result is the same bit for bit either way).  Off until its
+#: speed is measured on a GPU (benchmarks/dem_throughput.py --one-block)
+ONE_BLOCK_MAX_PARTICLES = 0
 
 #: a team shares a scene's particles in contiguous ranges by a model of a particle's cost, in units of
 #: one Verlet candidate's distance test (COST_PARTICLE + candidates + COST_CONTACT x contacts), each
@@ -255,6 +263,10 @@ class Stepper:
         self.records = records
         self.fluid = fluid
         size = team_size(scene, model)
+        n = model.mobile_count
+        self.one_block = model.device.is_cuda and scenes is None and 0 < n <= ONE_BLOCK_MAX_PARTICLES
+        #: threads of the one block (a multiple of 32), or 0
+        self.block_threads = min(ONE_BLOCK_THREADS, 32 * ((n + 31) // 32)) if self.one_block else 0
         self.kernel = make_step_kernel(
             model.scalar,
             keep_slip_dashpot=scene.contact.slip_dashpot == "keep",
@@ -273,6 +285,7 @@ class Stepper:
             batched=scenes is not None,
             turbulent_fluctuations=bool(fl and fl.turbulent_fluctuations != "none" and fl.drag_law != "none"),
             team=size > 1,
+            one_block=self.one_block,
         )
         self.scenes = scenes if scenes is not None else model.types["Scenes"]()
         self._graphs: dict = {}
@@ -306,6 +319,14 @@ class Stepper:
                         self.scenes, 0, k, count - 1 - k, max(count, self._chunk_steps)],
                 device=m.device,
             )
+
+    def _block_launch(self, buffers, parity: int, count: int) -> None:
+        """The chunk as one launch of one block (:mod:`warpflow.kernels.block`)."""
+        m, t = self.model, self.block_threads
+        wp.launch(self.kernel, dim=t, block_dim=t,
+                  inputs=[buffers[0].buffers, buffers[1].buffers, self.neighbours.struct, m.constants, self.fluid, self.records.struct,
+                          self.scenes, parity, count, max(count, self._chunk_steps)],
+                  device=m.device)
 
     def _team_launches(self, buffers) -> list:
         """One recorded launch per team member, for every chunk (``team.control`` says which)."""
@@ -355,7 +376,10 @@ class Stepper:
             with wp.ScopedDevice(self.model.device):
                 wp.capture_begin()
                 try:
-                    self._launches(states, count)
+                    if self.one_block:
+                        self._block_launch(buffers, parity, count)
+                    else:
+                        self._launches(states, count)
                 finally:
                     graph = wp.capture_end()
             self._graphs[key] = graph

@@ -85,6 +85,7 @@ def test_an_ensemble_of_points_reports_its_progress(tmp_path, monkeypatch, capsy
     from warpflow.writers import ProgressBar
 
     monkeypatch.setattr(ensemble_module, "ProgressBar", functools.partial(ProgressBar, log_every=0.0))
+    monkeypatch.setattr("warpflow.log.is_configured", lambda: False)  # printed on stderr, as in a worker (no logging set up)
     tasks = [PointTask(f"p{k:04d}", SCENE.replace(numerics={"seed": k}).to_toml(), 200, str(tmp_path / f"p{k:04d}")) for k in range(2)]
     results = run_points(tasks, "cpu", ensemble=True, progress=True)
     assert [r.status for r in results] == ["done", "done"]
