@@ -53,3 +53,12 @@ def device(request):
 
 
 requires_cuda = pytest.mark.skipif(not CUDA, reason="no CUDA device")
+
+
+@pytest.fixture(autouse=True)
+def _team_stays_a_team(monkeypatch):
+    """A CPU team runs every chunk as a team in the tests (no probe of one thread, warpflow.stepper.PROBE_EVERY),
+    so that the team tests test the team whatever the machine's load; tests/test_stepper.py tests the probes."""
+    import warpflow.stepper
+
+    monkeypatch.setattr(warpflow.stepper, "PROBE_EVERY", 0)

@@ -140,3 +140,29 @@ def test_one_block_chunks_match_a_launch_per_substep_on_cuda(scene, monkeypatch)
     assert not sim.stepper.one_block
     _assert_same(block, launches)
     assert block["rebuilds"] > 3 and block["contacts"]
+
+
+@pytest.mark.cpu_only(TEAM)
+def test_a_team_hands_chunks_to_one_thread_and_back_with_the_same_bits(device, monkeypatch):
+    """Every 4th chunk probes the other way, and (margin 1e9) each probe switches: team, one thread, team, ...
+    The state, history, records and events stay those of one thread throughout."""
+    import warpflow.stepper as stepper_module
+
+    base = DRY.replace(domain={"length": 0.1}, bed={"placement": "flat"}, output={"forces": True, "collisions": True})
+    one, _ = _team_run(base, 1, 3000, device)
+    monkeypatch.setattr(stepper_module, "PROBE_EVERY", 4)
+    monkeypatch.setattr(stepper_module, "SWITCH_MARGIN", 1e9)
+    two, sim = _team_run(base, 2, 3000, device)
+    _assert_same(one, two)
+    assert sim.stepper.switches > 20 and sim.stepper._solo_kernel is not None
+
+
+def test_the_probe_keeps_the_faster_way():
+    """One thread takes over only when 10 % faster than the team (medians), and gives back only when the team is
+    10 % faster than it."""
+    from warpflow.stepper import solo_is_faster
+
+    assert not solo_is_faster(False, [1.0, 1.0, 9.0], [0.95])
+    assert solo_is_faster(False, [1.0, 1.0, 9.0], [0.85])
+    assert solo_is_faster(True, [0.95], [1.0, 1.0, 0.1])
+    assert not solo_is_faster(True, [0.85], [1.0, 1.0, 0.1])

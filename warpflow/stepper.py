@@ -41,6 +41,15 @@ AUTO_THREADS_MIN_PARTICLES = 4096
 #: speed is measured on a GPU (benchmarks/dem_throughput.py --one-block)
 ONE_BLOCK_MAX_PARTICLES = 0
 
+#: a team's chunks are timed (wall per substep; not a chunk that compiled or captured its launches); every
+#: PROBE_EVERY chunks one runs the other way (one thread instead of the team, or the team again), and the next
+#: ones run the way whose median of the last PROBE_KEEP is faster by the factor SWITCH_MARGIN (a loaded machine
+#: can make the team slower than one thread)
+PROBE_EVERY = 64  # 0: never probe (the team runs every chunk)
+PROBE_FIRST = 8  # the first probe after this many chunks
+PROBE_KEEP = 8
+SWITCH_MARGIN = 0.9
+
 #: a team shares a scene's particles in contiguous ranges by a model of a particle's cost, in units of
 #: one Verlet candidate's distance test (COST_PARTICLE + candidates + COST_CONTACT x contacts), each
 #: member's range scaled by the time its share took (the median over the chunks since the last share)
@@ -59,6 +68,13 @@ def team_size(scene, model) -> int:
     cores = os.cpu_count() or 1
     threads = scene.numerics.cpu_threads or (cores if model.mobile_count >= AUTO_THREADS_MIN_PARTICLES else 1)
     return max(1, min(threads, cores))
+
+
+def solo_is_faster(solo: bool, team_times, solo_times) -> bool:
+    """Whether one thread should run a team's next chunks: the medians of the wall per substep, the way that
+    runs now kept unless the other is faster by SWITCH_MARGIN."""
+    team, one = float(np.median(team_times)), float(np.median(solo_times))
+    return one < SWITCH_MARGIN * team if not solo else not team < SWITCH_MARGIN * one
 
 
 def _os_function(name: str) -> int:
@@ -267,8 +283,8 @@ class Stepper:
         self.one_block = model.device.is_cuda and scenes is None and 0 < n <= ONE_BLOCK_MAX_PARTICLES
         #: threads of the one block (a multiple of 32), or 0
         self.block_threads = min(ONE_BLOCK_THREADS, 32 * ((n + 31) // 32)) if self.one_block else 0
-        self.kernel = make_step_kernel(
-            model.scalar,
+        self._kernel_options = dict(
+            scalar=model.scalar,
             keep_slip_dashpot=scene.contact.slip_dashpot == "keep",
             interpolated_contact_timing=scene.numerics.contact_timing == "interpolated",
             clamp_tensile=scene.contact.tensile_normal == "clamp",
@@ -284,9 +300,17 @@ class Stepper:
             side_wall_friction=scene.contact.side_wall_friction > 0.0,
             batched=scenes is not None,
             turbulent_fluctuations=bool(fl and fl.turbulent_fluctuations != "none" and fl.drag_law != "none"),
-            team=size > 1,
-            one_block=self.one_block,
         )
+        self.kernel = make_step_kernel(**self._kernel_options, team=size > 1, one_block=self.one_block)
+        self._solo_kernel = None  # a team's one-thread kernel, built at the first probe (the same bits)
+        self._times = {True: collections.deque(maxlen=PROBE_KEEP), False: collections.deque(maxlen=PROBE_KEEP)}
+        self._since_probe = 0
+        self._probed = False
+        self._previous_solo = False
+        #: a team's chunks run on one thread now (it was measured faster; warpflow.stepper.PROBE_EVERY)
+        self.solo = False
+        #: how often the team and one thread took over from each other
+        self.switches = 0
         self.scenes = scenes if scenes is not None else model.types["Scenes"]()
         self._graphs: dict = {}
         self._chunk_steps = scene.numerics.chunk_steps
@@ -304,16 +328,17 @@ class Stepper:
             self.team.recall()
         self._graphs.clear()
 
-    def _launches(self, states, count: int) -> None:
+    def _launches(self, states, count: int, kernel=None) -> None:
         """The chunk's substeps, one launch each over every block (captured into a graph)."""
         m = self.model
+        kernel = kernel or self.kernel
         blocks = self._block_count()
         if blocks == 0:
             return
         for k in range(count):
             src, dst = states[k % 2], states[(k + 1) % 2]
             wp.launch(
-                self.kernel,
+                kernel,
                 dim=blocks,
                 inputs=[src.buffers, dst.buffers, self.neighbours.struct, m.constants, self.fluid, self.records.struct,
                         self.scenes, 0, k, count - 1 - k, max(count, self._chunk_steps)],
@@ -360,18 +385,54 @@ class Stepper:
 
     def run(self, buffers, parity: int, count: int) -> None:
         """``count`` substeps from ``buffers[parity]``; the result is in ``buffers[(parity + count) % 2]``."""
+        if self.team is None:
+            self._graph_run(buffers, parity, count, self.kernel, (count, parity))
+            return
+        self._since_probe += 1
+        probe = PROBE_EVERY > 0 and self._since_probe >= (PROBE_EVERY if self._probed else PROBE_FIRST)
+        solo = self.solo != probe  # a probe runs the other way
+        if solo:
+            if self._solo_kernel is None:
+                self._solo_kernel = make_step_kernel(**self._kernel_options)
+            if not self._previous_solo:
+                self.team.recall()  # its parked members would spin beside the one thread
+        t0 = time.perf_counter()
+        if solo:
+            fresh = self._graph_run(buffers, parity, count, self._solo_kernel, ("solo", count, parity))
+        else:
+            # after one thread's chunks the members start from their threads (slow): not a time of the team
+            fresh = self._team_run(buffers, parity, count) or self._previous_solo
+        self._previous_solo = solo
+        if fresh:  # it compiled or captured: not a time of the way; a probe is made again next chunk
+            self._since_probe -= probe  # a probe is made again at the next chunk
+            return
+        self._times[solo].append((time.perf_counter() - t0) / count)
+        if probe:
+            self._since_probe = 0
+            self._probed = True
+            faster_solo = solo_is_faster(self.solo, self._times[False], self._times[True])
+            self.switches += faster_solo != self.solo
+            self.solo = faster_solo
+
+    def _team_run(self, buffers, parity: int, count: int) -> bool:
+        """A chunk on the team; True when its launches were recorded first."""
         key = (count, parity)
         states = (buffers[parity], buffers[1 - parity])
-        if self.team is not None:
-            job, post = self._graphs.get("team"), self._graphs.get(key)
-            if job is None:
-                job = self._graphs["team"] = self._team_launches(buffers)
-            if post is None:
-                post = self._graphs[key] = self.team.post(count, parity, max(count, self._chunk_steps))
-            self._balance(states[0])
-            self.team.run(job, post)
-            return
+        job, post = self._graphs.get("team"), self._graphs.get(key)
+        fresh = job is None or post is None or self._chunks == 0
+        if job is None:
+            job = self._graphs["team"] = self._team_launches(buffers)
+        if post is None:
+            post = self._graphs[key] = self.team.post(count, parity, max(count, self._chunk_steps))
+        self._balance(states[0])
+        self.team.run(job, post)
+        return fresh
+
+    def _graph_run(self, buffers, parity: int, count: int, kernel, key) -> bool:
+        """A chunk as one captured graph; True when it was captured first."""
+        states = (buffers[parity], buffers[1 - parity])
         graph = self._graphs.get(key)
+        fresh = graph is None
         if graph is None:
             with wp.ScopedDevice(self.model.device):
                 wp.capture_begin()
@@ -379,8 +440,9 @@ class Stepper:
                     if self.one_block:
                         self._block_launch(buffers, parity, count)
                     else:
-                        self._launches(states, count)
+                        self._launches(states, count, kernel)
                 finally:
                     graph = wp.capture_end()
             self._graphs[key] = graph
         wp.capture_launch(graph)
+        return fresh
