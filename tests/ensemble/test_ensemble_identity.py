@@ -138,6 +138,7 @@ def test_an_event_buffer_overflow_replays_the_chunk(device):
     ens = Ensemble(scenes)
     ens.records._allocate_events(2)  # far too small: the first chunk with events overflows
     ens._refresh_records()
+    ens._events_pending = 2  # the first chunk counts as at risk: it runs from a copy of its first state
     ens.run(steps=9000)
     assert ens.counters["event_regrowths"] >= 1
     events = 0
@@ -165,3 +166,16 @@ def test_scenes_with_the_random_walk_are_their_single_runs(device):
         np.testing.assert_array_equal(mine.fluid.fluctuations.values, sim.fluid.fluctuations.values)
         np.testing.assert_array_equal(mine.positions(), sim.positions())
         np.testing.assert_array_equal(mine.velocities(), sim.velocities())
+
+
+def test_an_event_overflow_without_a_copy_stops_every_scene_with_a_status(device):
+    """As a single run: a chunk that ran without a copy (the last one's events were below an eighth of the
+    buffer) and overflowed stops the running scenes with RunStatus.OVERFLOW, naming the step and the capacity."""
+    from warpflow.records import RunStatus
+
+    ens = Ensemble(three_scenes(device))
+    ens.run(steps=100)
+    ens._events_pending = ens.records.event_capacity + 1  # as the kernel's counter reads after such a burst
+    stopped = ens._take_events()
+    assert len(stopped) == 3 and all(run.status is RunStatus.OVERFLOW for run in stopped)
+    assert f"capacity {ens.records.event_capacity}" in stopped[0].message and "step 100" in stopped[0].message

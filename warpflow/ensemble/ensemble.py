@@ -107,6 +107,7 @@ class Ensemble:
         self.stepper = Stepper(m, self.neighbours, self.records, self._fluid_structs[0], check_stability, scenes=self.scenes_struct)
         self._replay = m.state() if scenes[0].output.collisions else None
         self._rebuild_due = np.ones(len(scenes), dtype=bool)
+        self._events_pending = 0  # events the last chunk emitted
         self._torn = False  # a second Ctrl-C stopped a chunk midway (warpflow.interrupts)
         self.results: list[RunResult] = []
         self.counters = {"event_regrowths": 0}
@@ -222,15 +223,18 @@ class Ensemble:
     def _run_chunk(self, count: int) -> np.ndarray:
         """``count`` substeps of every running scene; returns the (B, FLAG_COUNT) flags."""
         parity = 0 if self.state is self._buffers[0] else 1
-        if self._replay is not None:
+        # as a single run: a copy of the chunk's first state only where the events may overflow (the last
+        # chunk's filled an eighth of the buffer, which grows ahead of need, _take_events)
+        backed_up = self._replay is not None and self._events_pending * 8 > self.records.event_capacity
+        if backed_up:
             self._copy_state(self._replay, self.state)
             images = wp.clone(self.records.images)
         while True:
             self.records.begin_chunk(self.step)
             self.stepper.run(self._buffers, parity, count)
             flags = self.records.read_flags()
-            pending = self.records.pending_events()
-            if pending <= self.records.event_capacity:
+            pending = self._events_pending = self.records.pending_events()
+            if pending <= self.records.event_capacity or not backed_up:
                 break
             self.records.grow_events(pending)
             self._refresh_records()
@@ -241,6 +245,30 @@ class Ensemble:
         if count % 2 == 1:
             self.state = self._buffers[1 - parity]
         return flags
+
+    def _take_events(self) -> list[SceneRun]:
+        """As :meth:`Simulation._take_events <warpflow.simulation.Simulation._take_events>`: the chunk's events to
+        each running scene, the buffer grown ahead of need; an overflow without the chunk's copy (a burst of
+        more than 8x the last chunk's events) stops every running scene (returned)."""
+        m, pending, capacity = self.model, self._events_pending, self.records.event_capacity
+        if pending > capacity:
+            stopped = self._active()
+            for run in stopped:
+                run._fail(RunStatus.OVERFLOW, (
+                    f"collision-event buffer overflow in the chunk ending at step {self.step}: {pending} events of the "
+                    f"ensemble > capacity {capacity} after a burst of more than 8x the previous chunk's; the events of "
+                    f"this chunk are lost and the run stops; run again with a smaller numerics.chunk_steps "
+                    f"(now {self.scenes[0].numerics.chunk_steps})"))
+            return stopped
+        if pending:
+            for run, events in zip(self.runs, self.records.take_scene_events(m.dt, m.layout)):
+                if run.active and len(events):
+                    run._events.append(events)
+        if pending * 4 > capacity:
+            self.records.grow_events(4 * pending)
+            self._refresh_records()
+            self.counters["event_regrowths"] += 1
+        return []
 
     def _local_flags(self, s: int, flags: np.ndarray) -> np.ndarray:
         """Scene s's flags with the particle slots in its own indices (what its single run would report)."""
@@ -369,9 +397,7 @@ class Ensemble:
                                 run._fail(*diagnosis.diagnose(run, self._local_flags(run.index, f), k))
                                 failed.append(run)
                         if self.scenes[0].output.collisions:
-                            for run, events in zip(self.runs, self.records.take_scene_events(m.dt, m.layout)):
-                                if run.active and len(events):
-                                    run._events.append(events)
+                            failed += self._take_events()
                         for run in self._active():
                             if flags[run.index][FLAG_REBUILD]:
                                 self._rebuild_due[run.index] = True
