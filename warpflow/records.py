@@ -95,6 +95,9 @@ class Records:
             self.event_count = wp.zeros(1, dtype=wp.int32)
             # periodic images crossed along x by each mobile particle (unwrapped x = x + images L)
             self.images = wp.zeros(max(n, 1), dtype=wp.int32)
+        # the chunk's first substep is staged in host memory (pinned on CUDA) and copied, with no allocation
+        self._first_step_host = wp.zeros(1, dtype=wp.int64, device="cpu", pinned=model.device.is_cuda)
+        self._first_step_staged = self._first_step_host.numpy()
         if event_capacity is None:
             event_capacity = max(4096, 8 * n) if self.record_collisions else 1
         self._allocate_events(event_capacity)
@@ -135,7 +138,10 @@ class Records:
     def begin_chunk(self, first_step: int) -> None:
         """Set the substep index of the chunk's first substep (collision events only)."""
         if self.record_collisions:
-            self.chunk_first_step.assign(np.array([first_step], dtype=np.int64))
+            import warp as wp
+
+            self._first_step_staged[0] = first_step  # the last chunk's copy has run: its flags were read since
+            wp.copy(self.chunk_first_step, self._first_step_host)
 
     def pending_events(self) -> int:
         """Events the last chunk emitted (may exceed the capacity: overflow)."""
