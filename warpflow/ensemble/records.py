@@ -58,7 +58,10 @@ class EnsembleRecords(Records):
         return self.scene_flags.numpy().copy()
 
     def reset_scene_flags(self, flags: np.ndarray, scenes) -> np.ndarray:
-        """Clear the rebuild flag of every scene and all flags of ``scenes`` (failed: frozen); returns the new flags."""
+        """Clear the rebuild flag of every scene and all flags of ``scenes`` (failed: frozen); returns the new flags
+        (no copy to the device where there is nothing to clear, the common chunk)."""
+        if not len(scenes) and not flags[:, FLAG_REBUILD].any():
+            return flags
         flags = flags.copy()
         flags[:, FLAG_REBUILD] = 0
         for s in scenes:
