@@ -123,7 +123,6 @@ class CpuTeam:
         self.control = wp.zeros(size * STRIDE, dtype=wp.int64, device=device)  # the chunk, then each member's state
         self._control = self.control.numpy()  # the same memory (CPU)
         self._lines, self._states = self.arrive.numpy(), self._control[::STRIDE]
-        self._chunk = 0  # chunks posted
         self._claimed = wp.zeros(size, dtype=wp.int32, device=device)
         self._claimed_np = self._claimed.numpy()
         self.edges = wp.array([round(units * m / size) for m in range(size + 1)], dtype=wp.int32, device=device)
@@ -171,16 +170,20 @@ class CpuTeam:
 
         A Ctrl-C (or any exception) that lands in here after the chunk was posted first lets the chunk
         finish, every member's share once, then propagates: the state is whole, as after one thread.
+        Whether it was posted is read from the team's control line itself (a count kept by the host
+        apart from it could be one ahead after an interruption, and the next one would then leave a
+        posted chunk unfinished: the members would wait for member 0 for ever).
         """
-        chunk = self._chunk = self._chunk + 1
+        self._job = job  # before the post: a member woken after an interruption must launch this job
+        posted = self._chunks_posted()
         try:
             post.launch()
-            self._job = job
             self._wake(job)
             job[0].launch()
         except BaseException as error:  # noqa: BLE001 - raised below
             interrupted = error
-            if self._chunks_posted() == chunk:
+            chunk = self._chunks_posted()
+            if chunk != posted:
                 self._wake(job, spare=True)
                 if self._control[DONE] != chunk:
                     try:

@@ -137,6 +137,52 @@ def test_a_ctrl_c_at_any_moment_lets_the_chunk_finish_and_never_hangs():
     np.testing.assert_array_equal(one.spins(), two.spins())
 
 
+class _InterruptedBefore:
+    """A recorded post whose launch is interrupted before it posts."""
+
+    def launch(self):
+        raise KeyboardInterrupt
+
+
+def test_an_interruption_before_the_post_leaves_the_next_interrupted_chunk_whole():
+    """A Ctrl-C before a chunk is posted, then one after the next chunk is posted but before member 0 runs
+    it: that chunk is still finished by every member (the team reads what was posted from its control line;
+    a host count one ahead made it skip the chunk, and the members then waited for member 0 for ever)."""
+    from warpflow.kernels.team import DONE
+
+    one, two = _team_sim(1), _team_sim(2)
+    for sim in (one, two):
+        sim.run(steps=40)
+    stepper, team = two.stepper, two.stepper.team
+    real = stepper._graphs[(20, 0)]
+    stepper._graphs[(20, 0)] = _InterruptedBefore()
+    with pytest.raises(KeyboardInterrupt):
+        stepper.run(two._buffers, 0, 20)
+    stepper._graphs[(20, 0)] = real
+    wake = team._wake
+    calls = []
+
+    def interrupted_wake(job, spare=False):
+        wake(job, spare)
+        if not calls:
+            calls.append(1)
+            raise KeyboardInterrupt
+
+    team._wake = interrupted_wake
+    with pytest.raises(KeyboardInterrupt):
+        stepper.run(two._buffers, 0, 20)
+    team._wake = wake
+    done = threading.Event()
+    runner = threading.Thread(target=lambda: (stepper.run(two._buffers, 0, 20), done.set()), daemon=True)
+    runner.start()
+    runner.join(timeout=30)
+    assert done.is_set(), "the team hangs"
+    assert int(team._control[DONE]) == 4  # the warm-up's two chunks, the interrupted one, the last
+    for _ in range(2):
+        one.stepper.run(one._buffers, 0, 20)
+    np.testing.assert_array_equal(one.positions(), two.positions())
+
+
 @pytest.mark.parametrize("failing", [0, 1])
 def test_a_member_that_cannot_launch_lets_the_others_through_and_the_team_recovers(failing):
     sim = _team_sim(2)
