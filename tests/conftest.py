@@ -62,3 +62,14 @@ def _team_stays_a_team(monkeypatch):
     import warpflow.stepper
 
     monkeypatch.setattr(warpflow.stepper, "PROBE_EVERY", 0)
+
+
+@pytest.fixture
+def sigint_raises():
+    """SIGINT raises KeyboardInterrupt in the main thread for the test (Python's default handler), however pytest
+    was started: a shell starts a background job with SIGINT ignored, and Python then keeps it ignored."""
+    import signal
+
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)

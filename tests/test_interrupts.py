@@ -49,7 +49,7 @@ def _run_through_interrupts(runner, steps):
     return interrupted
 
 
-def test_a_simulation_interrupted_after_any_chunk_goes_on_bit_identical():
+def test_a_simulation_interrupted_after_any_chunk_goes_on_bit_identical(sigint_raises):
     plain = Simulation(SCENE)
     plain.run(steps=STEPS)
     interrupted = Simulation(SCENE)
@@ -63,7 +63,7 @@ def test_a_simulation_interrupted_after_any_chunk_goes_on_bit_identical():
         np.testing.assert_array_equal(a, b)
 
 
-def test_an_ensemble_interrupted_after_any_chunk_goes_on_bit_identical():
+def test_an_ensemble_interrupted_after_any_chunk_goes_on_bit_identical(sigint_raises):
     scenes = [SCENE, SCENE.replace(domain={"slope": 14.0}, numerics={"seed": 1})]
     plain = Ensemble(scenes)
     plain.run(steps=1500)
@@ -75,7 +75,7 @@ def test_an_ensemble_interrupted_after_any_chunk_goes_on_bit_identical():
         np.testing.assert_array_equal(plain[k].velocities(), interrupted[k].velocities())
 
 
-def test_a_second_ctrl_c_stops_at_once_and_the_simulation_refuses_to_go_on():
+def test_a_second_ctrl_c_stops_at_once_and_the_simulation_refuses_to_go_on(sigint_raises):
     sim = Simulation(SCENE)
     _interrupt_after_chunks(sim, every=3, signals=2)
     with pytest.raises(KeyboardInterrupt):
@@ -85,7 +85,19 @@ def test_a_second_ctrl_c_stops_at_once_and_the_simulation_refuses_to_go_on():
         sim.run(steps=10)
 
 
-def test_sigint_has_its_default_handler_again_after_a_run():
+def test_sigint_has_its_default_handler_again_after_a_run(sigint_raises):
     sim = Simulation(SCENE)
     sim.run(steps=40)
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_an_ignored_sigint_stays_ignored():
+    """A program that ignores SIGINT (a background job of a shell) keeps it so: the run installs nothing."""
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        sim = Simulation(SCENE)
+        _interrupt_after_chunks(sim, every=3)
+        sim.run(steps=200)  # the signals are ignored: no KeyboardInterrupt
+        assert sim.step == 200 and signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, previous)

@@ -111,7 +111,7 @@ def test_members_park_leave_and_are_recalled_between_chunks_at_any_pause():
     np.testing.assert_array_equal(one.spins(), two.spins())
 
 
-def test_a_ctrl_c_at_any_moment_lets_the_chunk_finish_and_never_hangs():
+def test_a_ctrl_c_at_any_moment_lets_the_chunk_finish_and_never_hangs(sigint_raises):
     """KeyboardInterrupt at random moments of the team's chunks (in the host's hand-over too): every posted
     chunk is finished by every member once, then the interrupt propagates; the numbers stay one thread's."""
     import _thread
