@@ -34,7 +34,7 @@ from warpflow.neighbours import NeighbourList
 from warpflow.records import COLLISION_DTYPE, Records, RunStatus, SimulationError
 from warpflow.scene import Scene
 from warpflow.stepper import Stepper
-from warpflow.writers import ProgressBar, RunView
+from warpflow.writers import ProgressBar, RunView, write_due
 
 
 __all__ = ["Simulation", "RunResult", "RunStatus", "SimulationError", "COLLISION_DTYPE"]
@@ -476,12 +476,7 @@ class Simulation:
                     if self.fluid is not None and self.step % self.scene.fluid.update_interval == 0:
                         self._fluid_update()
                     t0 = time.perf_counter()
-                    fired = False
-                    for w in self.writers:
-                        if w.every_steps is None or self.step % w.every_steps == 0:
-                            w.write(self.view)
-                            fired = fired or w.every_steps is not None
-                    if fired:
+                    if write_due(self.writers, self.step, self.view):
                         self._end_interval()
                     self._checkpoint(final=False)
                     self.timings["output"] += time.perf_counter() - t0

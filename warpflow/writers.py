@@ -42,6 +42,17 @@ class Writer(Protocol):
     def close(self) -> None: ...
 
 
+def write_due(writers, step: int, view) -> bool:
+    """Call ``write(view)`` of each writer due at ``step`` (every chunk for ``every_steps = None``); True when
+    one with an interval fired (the output interval then restarts)."""
+    fired = False
+    for w in writers:
+        if w.every_steps is None or step % w.every_steps == 0:
+            w.write(view)
+            fired = fired or w.every_steps is not None
+    return fired
+
+
 class RunView:
     """Read-only view of a running simulation (every array returned is a float64 copy).
 

@@ -261,7 +261,7 @@ class Ensemble:
                     f"(now {self.scenes[0].numerics.chunk_steps})"))
             return stopped
         if pending:
-            for run, events in zip(self.runs, self.records.take_scene_events(m.dt, m.layout)):
+            for run, events in zip(self.runs, self.records.take_scene_events(m.dt, m.layout, count=pending)):
                 if run.active and len(events):
                     run._events.append(events)
         if pending * 4 > capacity:

@@ -70,9 +70,10 @@ class EnsembleRecords(Records):
         self.scene_flags.assign(flags.astype(np.int32))
         return flags
 
-    def take_scene_events(self, dt: float, layout) -> list[np.ndarray]:
-        """The events of the last chunk, one array per scene in the scene's own indices, sorted by (step, i, j)."""
-        events = self.take_events(dt)
+    def take_scene_events(self, dt: float, layout, count: int | None = None) -> list[np.ndarray]:
+        """The events of the last chunk, one array per scene in the scene's own indices, sorted by (step, i, j)
+        (``count``: the event count, already read)."""
+        events = self.take_events(dt, count=count)
         out = []
         if len(events) == 0:
             return [np.zeros(0, dtype=COLLISION_DTYPE) for _ in range(layout.scene_count)]

@@ -12,7 +12,7 @@ import numpy as np
 import warp as wp
 
 from warpflow.records import COLLISION_DTYPE, RunStatus
-from warpflow.writers import RunView
+from warpflow.writers import RunView, write_due
 
 __all__ = ["SceneRun"]
 
@@ -224,12 +224,7 @@ class SceneRun:
         self._end_interval()
 
     def _write_outputs(self) -> None:
-        fired = False
-        for w in self.writers:
-            if w.every_steps is None or self.step % w.every_steps == 0:
-                w.write(self.view)
-                fired = fired or w.every_steps is not None
-        if fired:
+        if write_due(self.writers, self.step, self.view):
             self._end_interval()
 
     def _fail(self, status: RunStatus, message: str) -> None:
