@@ -210,9 +210,11 @@ class ProgressBar:
 
     def open(self, run: RunView) -> None:
         self._run = run
+        self._first = run.step  # the run's start: the first chunk counts in what is done
 
     def _start(self, run: RunView) -> None:
-        self._first = run.step
+        if self._run is None:  # written to without open()
+            self._first = run.step
         self._t0 = time.perf_counter()
         self._reference = None
         self._last_log = self._t0

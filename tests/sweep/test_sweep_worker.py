@@ -90,7 +90,7 @@ def test_an_ensemble_of_points_reports_its_progress(tmp_path, monkeypatch, capsy
     results = run_points(tasks, "cpu", ensemble=True, progress=True)
     assert [r.status for r in results] == ["done", "done"]
     lines = [line for line in capsys.readouterr().err.splitlines() if line.startswith("warpflow: t = ")]
-    assert len(lines) >= 5 and lines[-1].startswith("warpflow: t = 0.0002 s:") and "(100%)" in lines[-1]
+    assert len(lines) >= 5 and lines[-1].startswith("warpflow: t = 0.0002 s: 0.0002 of 0.0002 s simulated (100%)")
     quiet = run_points([PointTask("q", SCENE.to_toml(), 200, str(tmp_path / "q")), PointTask("r", SCENE.to_toml(), 200, str(tmp_path / "r"))],
                        "cpu", ensemble=True)
     assert [r.status for r in quiet] == ["done", "done"] and "warpflow: t = " not in capsys.readouterr().err
