@@ -19,6 +19,8 @@ CPU's many-thread chunk).
 
 import warp as wp
 
+from .layout import make_buffer_pick
+
 #: the most threads of the one block (the kernel is compiled with __launch_bounds__ of it)
 MAX_THREADS = 1024
 
@@ -54,12 +56,7 @@ def make_block_chunk_kernel(types, particle_substep):
     """
     Buffers, Lists, Constants, Fluid, Records, Scenes = (
         types[k] for k in ("Buffers", "Lists", "Constants", "Fluid", "Records", "Scenes"))
-
-    @wp.func
-    def pick(second: bool, first: Buffers, other: Buffers) -> Buffers:
-        if second:
-            return other
-        return first
+    pick = make_buffer_pick(Buffers)
 
     @wp.kernel(enable_backward=False, module="unique", module_options={"optimization_level": 3},
                launch_bounds=MAX_THREADS)

@@ -84,3 +84,16 @@ def make_minimum_image(scalar):
         return result
 
     return minimum_image
+
+
+def make_buffer_pick(buffers_type):
+    """``pick(second, first, other)``: ``other`` when ``second`` else ``first``, for a chunk kernel that swaps its
+    two state buffers each substep (:mod:`warpflow.kernels.team`, :mod:`warpflow.kernels.block`)."""
+
+    @wp.func
+    def pick(second: bool, first: buffers_type, other: buffers_type) -> buffers_type:
+        if second:
+            return other
+        return first
+
+    return pick

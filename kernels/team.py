@@ -55,7 +55,7 @@ host kept it waiting.  :func:`recall_members` sends parked members home
 
 import warp as wp
 
-from .layout import make_slot_index
+from .layout import make_buffer_pick, make_slot_index
 
 #: int64 elements between two members' lines (one 64-byte cache line each)
 STRIDE = 8
@@ -343,12 +343,7 @@ def make_team_chunk_kernel(types, block_substep, particle_substep, batched: bool
     Buffers, Lists, Constants, Fluid, Records, Scenes = (
         types[k] for k in ("Buffers", "Lists", "Constants", "Fluid", "Records", "Scenes"))
     slot_at = make_slot_index(False)  # the team runs on the CPU: particle-major candidates
-
-    @wp.func
-    def pick(second: bool, first: Buffers, other: Buffers) -> Buffers:
-        if second:
-            return other
-        return first
+    pick = make_buffer_pick(Buffers)
 
     @wp.func
     def mark_boundary(start: int, end: int, lists: Lists, c: Constants, boundary: wp.array(dtype=wp.int32), partners: bool):

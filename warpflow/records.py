@@ -147,6 +147,24 @@ class Records:
         """Events the last chunk emitted (may exceed the capacity: overflow)."""
         return int(self.event_count.numpy()[0]) if self.record_collisions else 0
 
+    def at_risk(self, last_pending: int) -> bool:
+        """Whether the next chunk may overflow the event buffer (the last one's events filled an eighth of it):
+        it then runs from a copy of its first state, so that an overflow can be replayed."""
+        return last_pending * 8 > self.event_capacity
+
+    def grow_ahead(self, pending: int) -> bool:
+        """Grow the buffer to 4x a chunk's events once a chunk filled a quarter of it; True when it grew."""
+        if pending * 4 <= self.event_capacity:
+            return False
+        self.grow_events(4 * pending)
+        return True
+
+    def overflow_message(self, step: int, pending: int, chunk_steps: int, events: str = "events") -> str:
+        """What a run says when a chunk that ran without a copy overflowed the buffer."""
+        return (f"collision-event buffer overflow in the chunk ending at step {step}: {pending} {events} > capacity "
+                f"{self.event_capacity} after a burst of more than 8x the previous chunk's; the events of this chunk are "
+                f"lost and the run stops; run again with a smaller numerics.chunk_steps (now {chunk_steps})")
+
     def grow_events(self, needed: int) -> None:
         """Reallocate the event buffer for at least ``needed`` events per chunk (drops what it held)."""
         self._allocate_events(max(needed + needed // 2, 2 * self.event_capacity))

@@ -27,7 +27,7 @@ import warp as wp
 
 from warpflow import diagnosis
 from warpflow.coupling import FluidCoupler, fluid_struct
-from warpflow.interrupts import TORN_MESSAGE, between_chunks
+from warpflow.interrupts import TORN_MESSAGE, Interrupts, between_chunks
 from warpflow.kernels.layout import FLAG_REBUILD, FLAG_SLOTS, FLAG_STALE, FLAG_UNSTABLE
 from warpflow.model import Model
 from warpflow.neighbours import NeighbourList
@@ -110,7 +110,7 @@ class Simulation:
         # a replay copy of the chunk's first state, only where a chunk may be replayed (event overflow)
         self._replay = m.state() if scene.output.collisions else None
         self._rebuild_due = True
-        self._torn = False  # a second Ctrl-C stopped a chunk midway (warpflow.interrupts)
+        self._interrupts = Interrupts()  # of the last run() call: torn when a second Ctrl-C stopped a chunk midway
         self._events: list = []
         self._events_pending = 0  # events the last chunk emitted
         self._interval_cache: dict = {}
@@ -363,7 +363,7 @@ class Simulation:
         overflow without that copy (a burst of more than 8x) stops the run with ``RunStatus.OVERFLOW``.
         """
         parity = 0 if self.state is self._buffers[0] else 1
-        backed_up = self._replay is not None and self._events_pending * 8 > self.records.event_capacity
+        backed_up = self._replay is not None and self.records.at_risk(self._events_pending)
         if backed_up:
             for name in ("positions", "velocities", "spins", "history", "contact_count", "impulse"):
                 wp.copy(getattr(self._replay, name), getattr(self.state, name))
@@ -389,16 +389,12 @@ class Simulation:
 
     def _take_events(self) -> tuple[RunStatus, str] | None:
         """Move the chunk's collision events to the interval; grow the buffer ahead of need; report an overflow."""
-        pending, capacity = self._events_pending, self.records.event_capacity
-        if pending > capacity:
-            return RunStatus.OVERFLOW, (
-                f"collision-event buffer overflow in the chunk ending at step {self.step}: {pending} events > capacity "
-                f"{capacity} after a burst of more than 8x the previous chunk's; the events of this chunk are lost and "
-                f"the run stops; run again with a smaller numerics.chunk_steps (now {self.scene.numerics.chunk_steps})")
+        pending = self._events_pending
+        if pending > self.records.event_capacity:
+            return RunStatus.OVERFLOW, self.records.overflow_message(self.step, pending, self.scene.numerics.chunk_steps)
         if pending:
             self._events.append(self.records.take_events(self.model.dt, count=pending))
-        if pending * 4 > capacity:
-            self.records.grow_events(4 * pending)
+        if self.records.grow_ahead(pending):
             self.stepper.invalidate()
             self.counters["event_regrowths"] += 1
         return None
@@ -425,7 +421,7 @@ class Simulation:
             raise_on_failure: raise :class:`SimulationError` when the run stops early.
         """
         m = self.model
-        if self._torn:
+        if self._interrupts.torn:
             raise RuntimeError(f"this Simulation {TORN_MESSAGE}")
         if (duration is None) == (steps is None):
             raise ValueError("run() takes exactly one of duration [s] or steps")
@@ -445,9 +441,8 @@ class Simulation:
         if progress:
             bar = ProgressBar()
             bar.open(self.view)
-        interrupts = None
         try:
-            with between_chunks() as interrupts:
+            with between_chunks() as self._interrupts:
                 if self.fluid is not None and self.step == 0 and not self.fluid.solved:
                     self._fluid_update()
                 self._initial_outputs()
@@ -482,12 +477,9 @@ class Simulation:
                     self.timings["output"] += time.perf_counter() - t0
                     if bar is not None:
                         bar.write(self.view)
-                    interrupts.check()  # a Ctrl-C of this chunk: raised now, with the chunk whole
+                    self._interrupts.check()  # a Ctrl-C of this chunk: raised now, with the chunk whole
         except diagnosis.RECOVERABLE as error:
             status, message = diagnosis.from_exception(self, error)
-        except KeyboardInterrupt:
-            self._torn = interrupts is not None and interrupts.torn
-            raise
         finally:
             if bar is not None:
                 bar.close()

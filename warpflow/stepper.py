@@ -399,15 +399,15 @@ class Stepper:
                 self._solo_kernel = make_step_kernel(**self._kernel_options)
             if not self._previous_solo:
                 self.team.recall()  # its parked members would spin beside the one thread
-        t0 = time.perf_counter()
-        if solo:
+            t0 = time.perf_counter()
             fresh = self._graph_run(buffers, parity, count, self._solo_kernel, ("solo", count, parity))
         else:
+            t0 = time.perf_counter()
             # after one thread's chunks the members start from their threads (slow): not a time of the team
             fresh = self._team_run(buffers, parity, count) or self._previous_solo
         self._previous_solo = solo
-        if fresh:  # it compiled or captured: not a time of the way; a probe is made again next chunk
-            self._since_probe -= probe  # a probe is made again at the next chunk
+        if fresh:  # it compiled or captured: not a time of the way; a probe is made again at the next chunk
+            self._since_probe -= probe
             return
         self._times[solo].append((time.perf_counter() - t0) / count)
         if probe:

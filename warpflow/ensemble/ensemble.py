@@ -38,12 +38,12 @@ from warpflow.ensemble.layout import EnsembleModel
 from warpflow.ensemble.neighbours import EnsembleNeighbours
 from warpflow.ensemble.records import EnsembleRecords
 from warpflow.ensemble.scene_run import SceneRun
+from warpflow.interrupts import TORN_MESSAGE, Interrupts, between_chunks
 from warpflow.kernels.layout import FLAG_REBUILD, FLAG_SLOTS, FLAG_SLOTS_PARTICLE, FLAG_STALE, FLAG_STALE_PARTICLE, FLAG_UNSTABLE, FLAG_UNSTABLE_PARTICLE
 from warpflow.model import Model
 from warpflow.records import RunStatus, SimulationError
 from warpflow.simulation import RunResult
 from warpflow.stepper import Stepper
-from warpflow.interrupts import TORN_MESSAGE, between_chunks
 from warpflow.writers import ProgressBar
 
 __all__ = ["Ensemble", "SceneRun", "EnsembleError"]
@@ -108,7 +108,7 @@ class Ensemble:
         self._replay = m.state() if scenes[0].output.collisions else None
         self._rebuild_due = np.ones(len(scenes), dtype=bool)
         self._events_pending = 0  # events the last chunk emitted
-        self._torn = False  # a second Ctrl-C stopped a chunk midway (warpflow.interrupts)
+        self._interrupts = Interrupts()  # of the last run() call: torn when a second Ctrl-C stopped a chunk midway
         self.results: list[RunResult] = []
         self.counters = {"event_regrowths": 0}
         self.timings = {"dem": 0.0, "rebuild": 0.0, "fluid": 0.0, "output": 0.0}
@@ -225,7 +225,7 @@ class Ensemble:
         parity = 0 if self.state is self._buffers[0] else 1
         # as a single run: a copy of the chunk's first state only where the events may overflow (the last
         # chunk's filled an eighth of the buffer, which grows ahead of need, _take_events)
-        backed_up = self._replay is not None and self._events_pending * 8 > self.records.event_capacity
+        backed_up = self._replay is not None and self.records.at_risk(self._events_pending)
         if backed_up:
             self._copy_state(self._replay, self.state)
             images = wp.clone(self.records.images)
@@ -250,22 +250,18 @@ class Ensemble:
         """As :meth:`Simulation._take_events <warpflow.simulation.Simulation._take_events>`: the chunk's events to
         each running scene, the buffer grown ahead of need; an overflow without the chunk's copy (a burst of
         more than 8x the last chunk's events) stops every running scene (returned)."""
-        m, pending, capacity = self.model, self._events_pending, self.records.event_capacity
-        if pending > capacity:
+        m, pending = self.model, self._events_pending
+        if pending > self.records.event_capacity:
             stopped = self._active()
+            message = self.records.overflow_message(self.step, pending, self.scenes[0].numerics.chunk_steps, "events of the ensemble")
             for run in stopped:
-                run._fail(RunStatus.OVERFLOW, (
-                    f"collision-event buffer overflow in the chunk ending at step {self.step}: {pending} events of the "
-                    f"ensemble > capacity {capacity} after a burst of more than 8x the previous chunk's; the events of "
-                    f"this chunk are lost and the run stops; run again with a smaller numerics.chunk_steps "
-                    f"(now {self.scenes[0].numerics.chunk_steps})"))
+                run._fail(RunStatus.OVERFLOW, message)
             return stopped
         if pending:
             for run, events in zip(self.runs, self.records.take_scene_events(m.dt, m.layout, count=pending)):
                 if run.active and len(events):
                     run._events.append(events)
-        if pending * 4 > capacity:
-            self.records.grow_events(4 * pending)
+        if self.records.grow_ahead(pending):
             self._refresh_records()
             self.counters["event_regrowths"] += 1
         return []
@@ -347,7 +343,7 @@ class Ensemble:
             One :class:`~warpflow.simulation.RunResult` per scene (also :attr:`results`).
         """
         m = self.model
-        if self._torn:
+        if self._interrupts.torn:
             raise RuntimeError(f"this Ensemble {TORN_MESSAGE}")
         if (duration is None) == (steps is None):
             raise ValueError("run() takes exactly one of duration [s] or steps")
@@ -372,9 +368,8 @@ class Ensemble:
             bar = ProgressBar()
             bar.open(_Clock(self))
         wet = self.scenes[0].fluid is not None
-        interrupts = None
         try:
-            with between_chunks() as interrupts:
+            with between_chunks() as self._interrupts:
                 if wet and self.step == 0:
                     self._freeze(self._fluid_updates([r for r in self._active() if not r.fluid.solved]))
                 for run in self._active():
@@ -414,10 +409,7 @@ class Ensemble:
                     self.timings["output"] += time.perf_counter() - t0
                     if bar is not None:
                         bar.write(_Clock(self))
-                    interrupts.check()  # a Ctrl-C of this chunk: raised now, with the chunk whole
-        except KeyboardInterrupt:
-            self._torn = interrupts is not None and interrupts.torn
-            raise
+                    self._interrupts.check()  # a Ctrl-C of this chunk: raised now, with the chunk whole
         finally:
             if bar is not None:
                 bar.close()
