@@ -73,6 +73,12 @@ VARIANTS = {
     "none-dt-half": (_with(_NONE, numerics="half"), None, None, "no side walls, dt = t_c / 40"),
     "none-schiller-naumann": (_with(_NONE, fluid={"drag_law": "schiller_naumann"}), None, None,
                               "no side walls, Schiller-Naumann drag instead of Dallavalle"),
+    "schiller-naumann": ({"fluid": {"drag_law": "schiller_naumann"}}, None, None,
+                         "the validation scene with Schiller-Naumann drag (close to YADE's C_D = 0.44 + 24.4/Re)"),
+    "dallavalle-linear": ({"fluid": {"drag_law": "dallavalle_linear"}}, None, None,
+                          "the validation scene with YADE's drag C_D = 0.44 + 24.4/Re (Maurin et al.'s code)"),
+    "none-dallavalle-linear": (_with(_NONE, fluid={"drag_law": "dallavalle_linear"}), None, None,
+                               "no side walls, YADE's drag C_D = 0.44 + 24.4/Re"),
     "none-no-fluid-fraction": (_with(_NONE, fluid={"fluid_fraction_in_stress": False}), None, None,
                                "no side walls, phi_f = 1 in the stresses"),
     "none-no-viscous": (_with(_NONE, fluid={"viscous_stress": False}), None, None,
@@ -93,8 +99,11 @@ def _one(variant: str, run: int, duration: float, length: int, device: str, seed
         changes.setdefault("fluid", {})["update_interval"] = 2 * scene.fluid.update_interval
     if changes:
         scene = scene.replace(**changes)
-    result = report._case(run, duration, length, seed, device, report.DEFAULT_SAMPLE_INTERVAL,
-                          report.DEFAULT_MINIMUM_START, False, scene=scene)
+    try:
+        result = report._case(run, duration, length, seed, device, report.DEFAULT_SAMPLE_INTERVAL,
+                              report.DEFAULT_MINIMUM_START, False, scene=scene)
+    except Exception as error:  # its message, not the exception: a SimulationError's result does not pickle
+        return {"variant": variant, "error": f"{type(error).__name__}: {error}"}
     return {"variant": variant, "result": asdict(result)}
 
 
@@ -127,8 +136,10 @@ def main(argv=None) -> int:
             try:
                 done = future.result()
             except Exception as error:  # one failed case does not stop the others
-                print(f"{variant} run {run}: FAILED {type(error).__name__}: {error}", flush=True)
-                rows.append({"variant": variant, "run": run, "error": f"{type(error).__name__}: {error}"})
+                done = {"error": f"{type(error).__name__}: {error}"}
+            if "error" in done:
+                print(f"{variant} run {run}: FAILED {done['error']}", flush=True)
+                rows.append({"variant": variant, "run": run, "error": done["error"]})
                 continue
             r = done["result"]
             (out / f"{variant}-run{run}.json").write_text(json.dumps(done, default=float))

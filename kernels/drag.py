@@ -9,7 +9,7 @@ interpolation (and its adjoint for the reaction on the fluid).
 import warp as wp
 
 #: C_D laws; "none" switches the drag off (no force on the grains, no reaction on the fluid)
-DRAG_LAWS = ("constant", "dallavalle", "schiller_naumann", "none")
+DRAG_LAWS = ("constant", "dallavalle", "dallavalle_linear", "schiller_naumann", "none")
 
 
 def make_drag_funcs(scalar, drag_law: str):
@@ -17,7 +17,7 @@ def make_drag_funcs(scalar, drag_law: str):
 
     Args:
         scalar: ``wp.float64`` or ``wp.float32``.
-        drag_law: "constant", "dallavalle", "schiller_naumann" or "none".
+        drag_law: one of :data:`DRAG_LAWS`.
 
     Returns:
         (profile_at, drag_factor): ``profile_at(values, y, bed_top, dy, wall)``
@@ -58,11 +58,17 @@ def make_drag_funcs(scalar, drag_law: str):
             # C_D = (0.63 + 4.8 / sqrt(Re))^2  (Dallavalle 1948)
             root = scalar(0.63) * wp.sqrt(speed) + scalar(4.8) * wp.sqrt(viscosity / diameter)
             return root * root
+        elif wp.static(drag_law == "dallavalle_linear"):
+            # C_D = 0.44 + 24.4 / Re  (the form YADE's HydroForceEngine, Maurin et al. 2015's code, calls Dallavalle's)
+            return scalar(0.44) * speed + scalar(24.4) * viscosity / diameter
         else:
-            # C_D = 24/Re (1 + 0.15 Re^0.687) for Re < 1000, 0.44 above  (Schiller & Naumann 1933)
+            # C_D = max(24/Re (1 + 0.15 Re^0.687), 0.44)  (Schiller & Naumann 1933, continuous at Re ~ 985)
             reynolds = speed * diameter / viscosity
+            turbulent = scalar(0.44) * speed
             if reynolds < scalar(1000.0):
-                return scalar(24.0) * viscosity / diameter * (scalar(1.0) + scalar(0.15) * wp.pow(reynolds, scalar(0.687)))
-            return scalar(0.44) * speed
+                laminar = scalar(24.0) * viscosity / diameter * (scalar(1.0) + scalar(0.15) * wp.pow(reynolds, scalar(0.687)))
+                if laminar > turbulent:
+                    return laminar
+            return turbulent
 
     return profile_at, drag_factor

@@ -86,3 +86,23 @@ def test_particle_dropped_from_high_above_the_bed(height, outcome, device):
     assert outcome == "bounces"
     assert np.all(np.isfinite(sim.positions()))
     assert sim.positions()[0, 1] > 0.5 * D
+
+
+@pytest.mark.parametrize("mixing_length", ["capped", "paper"])
+def test_a_fluid_failure_names_the_step_and_the_fields_that_fix_it(mixing_length):
+    """A Newton solve that cannot reach its tolerance (one step allowed, 1e-15) stops the run with
+    FLUID_FAILED, the step, the solve's own message and a likely cause that fits the scene: the paper's
+    mixing length (which needs particles on every face) only where the scene uses it, else the tolerance
+    and iteration limit by their values."""
+    from warpflow.presets import preset
+
+    scene = preset("paper-tau1.0").replace(fluid={"max_iterations": 1, "tolerance": 1e-15,
+                                                  "mixing_length": mixing_length})
+    result = Simulation(scene).run(steps=1, raise_on_failure=False)
+    assert result.status is RunStatus.FLUID_FAILED
+    assert "fluid solve failed at step 0" in result.message and "max_iterations = 1" in result.message
+    if mixing_length == "paper":
+        assert "fluid.mixing_length = 'capped'" in result.message
+    else:
+        assert "mixing_length" not in result.message
+        assert "fluid.tolerance = 1e-15" in result.message and "fluid.max_iterations (now 1)" in result.message

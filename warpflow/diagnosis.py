@@ -95,8 +95,14 @@ def diagnose(sim, flags: np.ndarray, chunk: int) -> tuple[RunStatus, str]:
 
 def from_exception(sim, error: Exception) -> tuple[RunStatus, str]:
     """Status and message for an error raised by the fluid solve at ``sim.step``."""
+    fluid = sim.scene.fluid
+    if fluid.mixing_length == "paper":
+        cause = ("the particle state is far from equilibrium or the mixing-length option needs particles on every "
+                 "face (fluid.mixing_length = 'paper'); fix: check the state, or use fluid.mixing_length = 'capped'")
+    else:
+        cause = (f"the particle state is far from equilibrium (an impact, a burst of grains into the flow), or the "
+                 f"residual cannot reach fluid.tolerance = {fluid.tolerance:g} (see the residual history); fix: check "
+                 f"the state, or raise fluid.tolerance or fluid.max_iterations (now {fluid.max_iterations})")
     return RunStatus.FLUID_FAILED, (
-        f"fluid solve failed at step {sim.step} (t = {sim.time:.6g} s): {error}; likely cause: the particle "
-        f"state is far from equilibrium or the mixing-length option needs particles on every face "
-        f"(fluid.mixing_length = 'paper'); fix: check the state, or use fluid.mixing_length = 'capped'"
+        f"fluid solve failed at step {sim.step} (t = {sim.time:.6g} s): {error}; likely cause: {cause}"
     )

@@ -21,7 +21,8 @@ def test_drag_laws_match_their_formulas():
     direct = {
         "constant": 0.4 * np.ones_like(reynolds),
         "dallavalle": (0.63 + 4.8 / np.sqrt(reynolds)) ** 2,
-        "schiller_naumann": np.where(reynolds < 1000, 24 / reynolds * (1 + 0.15 * reynolds**0.687), 0.44),
+        "dallavalle_linear": 0.44 + 24.4 / reynolds,
+        "schiller_naumann": np.maximum(24 / reynolds * (1 + 0.15 * reynolds**0.687), 0.44),
         "none": np.zeros_like(reynolds),  # drag off
     }
     for law in DRAG_LAWS:
@@ -35,6 +36,30 @@ def test_drag_laws_match_their_formulas():
         assert np.isfinite(g0).all() and s_dg0[0] == 0.0
     assert drag_speed_product(0.0, "dallavalle", 0.4, d, nu)[0] == pytest.approx(4.8**2 * nu / d)
     assert drag_speed_product(0.0, "schiller_naumann", 0.4, d, nu)[0] == pytest.approx(24 * nu / d)
+    assert drag_speed_product(0.0, "dallavalle_linear", 0.4, d, nu)[0] == pytest.approx(24.4 * nu / d)
+
+
+def test_schiller_naumann_is_continuous_where_its_branches_meet():
+    """C_D = max(24/Re (1 + 0.15 Re^0.687), 0.44): the branches meet at Re ~ 985 (solved here by bisection),
+    the law takes 0.44 from there on and jumps nowhere; the textbook switch at Re = 1000 would jump by 0.4 %.
+    Checked on a grid of spacing 1e-6 in Re around 985 and 1000: no step between neighbours above twice the
+    median step (the slope's own change, ~1e-9 relative; a 0.5 % jump would be 5e6 times it)."""
+    nu, d = 1e-6, 6e-3
+
+    def laminar(re):
+        return 24 / re * (1 + 0.15 * re**0.687)
+
+    low, high = 900.0, 1000.0
+    for _ in range(80):
+        mid = 0.5 * (low + high)
+        low, high = (mid, high) if laminar(mid) > 0.44 else (low, mid)
+    assert 980 < low < 990
+    for centre in (low, 1000.0):
+        reynolds = centre + np.arange(-2000, 2001) * 1e-6
+        g, _ = drag_speed_product(reynolds * nu / d, "schiller_naumann", 0.4, d, nu)
+        steps = np.abs(np.diff(g))
+        assert np.max(steps) <= 2.0 * np.median(steps)
+    assert laminar(1000.0) < 0.44 * (1 - 3e-3)  # the jump that the max removes
 
 
 def test_particle_drag_vector_and_limits():

@@ -15,6 +15,7 @@ from warpflow.derived import DRAG_LAWS, GRAVITY_OPTIONS
 from warpflow.fluid.drag import drag_speed_product, hindrance_factor
 from warpflow.fluid.params import FluidParams
 from warpflow.fluid.residual import fluid_residual
+from warpflow.fluid.interpolation import interpolate_to_particles
 from warpflow.fluid.solver import FluidConvergenceError, FluidSolution, solve_fluid, total_stress
 
 
@@ -95,6 +96,24 @@ def test_newton_from_poor_starts(drag_law):
         assert solution.converged
         np.testing.assert_allclose(solution.velocity, reference.velocity, rtol=0,
                                    atol=1e-8 * np.max(reference.velocity))
+
+
+def test_newton_converges_where_a_grain_sits_at_the_schiller_naumann_switch():
+    """One 6 mm grain at mid-depth, its velocity stepped through the window where its equilibrium slip is at
+    Re ~ 1000 (201 values in 0.265..0.269 m/s): every solve converges.  With the textbook switch at Re = 1000
+    (a 0.4 % jump of C_D) the drag reaction jumps across the root and Newton cycles for 25 of these 201 (the
+    failure of the Frey run 6 scene at t = 3.35 s); the continuous max form has a root for every state."""
+    params = make_params(layer_count=20, diameter=6e-3, depth=0.03, periodic_length=0.03, slope=0.01,
+                         drag_law="schiller_naumann", hindrance_exponent=0.0)
+    y, v = np.array([params.bed_y + 0.5 * params.depth]), np.zeros(1)
+    concentration = concentration_of(y, params)
+    reynolds = []
+    for u in np.linspace(0.265, 0.269, 201):
+        solution = solve_fluid(params, y, np.array([u]), v, concentration, raise_on_failure=False)
+        assert solution.converged, (u, solution.message)
+        fluid_velocity, _ = interpolate_to_particles(y, solution.velocity, concentration, params)
+        reynolds.append((fluid_velocity[0] - u) * params.diameter / params.kinematic_viscosity)
+    assert min(reynolds) < 1000 < max(reynolds)  # the window spans the textbook switch
 
 
 def test_log_law_bed_face_on_coarse_grids():

@@ -27,8 +27,9 @@ from warpflow.simulation import Simulation
         FluidSpec(depth=0.02),
         FluidSpec(depth=0.02, drag_law="dallavalle", hindrance_exponent=2.4),
         FluidSpec(depth=0.02, drag_law="schiller_naumann", above_surface="submerged"),
+        FluidSpec(depth=0.02, drag_law="dallavalle_linear", hindrance_exponent=3.1),
     ],
-    ids=["constant", "dallavalle-hindered", "schiller-naumann-submerged"],
+    ids=["constant", "dallavalle-hindered", "schiller-naumann-submerged", "dallavalle-linear-hindered"],
 )
 def test_kernel_drag_matches_the_numpy_reference(fluid, device):
     """Fast path (fused substep kernel) against warpflow.fluid.particle_drag: 1e-12 relative."""

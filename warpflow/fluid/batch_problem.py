@@ -154,6 +154,8 @@ class BatchProblem:
             P["cd"] = per_scene([p.drag_coefficient for p in params])[p_scene]
         elif self.law == "dallavalle":
             P["stokes"] = per_scene([4.8 * math.sqrt(p.kinematic_viscosity / p.diameter) for p in params])[p_scene]
+        elif self.law == "dallavalle_linear":
+            P["stokes"] = per_scene([24.4 * p.kinematic_viscosity / p.diameter for p in params])[p_scene]
         elif self.law == "schiller_naumann":
             P["reynolds"] = per_scene([p.diameter / p.kinematic_viscosity for p in params])[p_scene]
             stokes = [24.0 * p.kinematic_viscosity / p.diameter for p in params]
@@ -320,11 +322,14 @@ class BatchProblem:
             root = np.sqrt(speed)
             base = 0.63 * root + P["stokes"]
             return base * base, 0.63 * root * base
+        if self.law == "dallavalle_linear":
+            return 0.44 * speed + P["stokes"], 0.44 * speed
         reynolds = speed * P["reynolds"]
         power = reynolds**0.687
-        laminar = reynolds < 1000.0
-        g = np.where(laminar, P["stokes"] * (1.0 + 0.15 * power), 0.44 * speed)
-        s_dg = np.where(laminar, P["stokes_slope"] * power, 0.44 * speed)
+        g_laminar, g_turbulent = P["stokes"] * (1.0 + 0.15 * power), 0.44 * speed
+        laminar = (reynolds < 1000.0) & (g_laminar > g_turbulent)
+        g = np.where(laminar, g_laminar, g_turbulent)
+        s_dg = np.where(laminar, P["stokes_slope"] * power, g_turbulent)
         return g, s_dg
 
     def _deposit(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:

@@ -29,10 +29,16 @@ def drag_speed_product(speed, drag_law: str, drag_coefficient: float, diameter: 
     - ``dallavalle`` (Dallavalle 1948), C_D = (0.63 + 4.8 / sqrt(Re))^2:
       C_D |w| = (0.63 sqrt(|w|) + 4.8 sqrt(nu / d))^2, which tends to the
       Stokes-like 23.04 nu / d at |w| = 0;
+    - ``dallavalle_linear``, C_D = 0.44 + 24.4 / Re: C_D |w| = 0.44 |w| +
+      24.4 nu / d, the form that YADE's HydroForceEngine (the code of
+      Maurin et al. 2015) calls Dallavalle's; 15-70 % below ``dallavalle``
+      at Re = 200-3000;
     - ``schiller_naumann`` (Schiller & Naumann 1933),
-      C_D = 24 / Re (1 + 0.15 Re^0.687) for Re < 1000, 0.44 above:
-      C_D |w| = 24 nu / d (1 + 0.15 Re^0.687), resp. 0.44 |w| (the two
-      branches differ by 0.3 % at Re = 1000: the law is discontinuous there);
+      C_D = max(24 / Re (1 + 0.15 Re^0.687), 0.44): C_D |w| = 24 nu / d
+      (1 + 0.15 Re^0.687) up to Re ~ 985, where the two branches meet, and
+      0.44 |w| above (continuous, so that the fluid's Newton solve has a
+      root; the textbook switch at Re = 1000 jumps by 0.4 % and left Newton
+      cycling between the branches);
     - ``none``: 0 (no drag on the grains, no reaction on the fluid).
 
     The second output, |w| g'(|w|) with g = C_D |w|, is finite and tends to 0
@@ -40,7 +46,7 @@ def drag_speed_product(speed, drag_law: str, drag_coefficient: float, diameter: 
 
     Args:
         speed: |w| >= 0 [m/s], any shape.
-        drag_law: ``"constant"``, ``"dallavalle"``, ``"schiller_naumann"`` or ``"none"``.
+        drag_law: one of :data:`~warpflow.derived.DRAG_LAWS`.
         drag_coefficient: C_D of the constant law [-].
         diameter: d [m].
         kinematic_viscosity: nu [m^2/s].
@@ -59,12 +65,15 @@ def drag_speed_product(speed, drag_law: str, drag_coefficient: float, diameter: 
         root = np.sqrt(speed)
         base = 0.63 * root + 4.8 * math.sqrt(kinematic_viscosity / diameter)
         return base * base, 0.63 * root * base
+    if drag_law == "dallavalle_linear":
+        return 0.44 * speed + 24.4 * kinematic_viscosity / diameter, 0.44 * speed
     reynolds = speed * (diameter / kinematic_viscosity)  # schiller_naumann
     stokes = 24.0 * kinematic_viscosity / diameter
     power = reynolds**0.687
-    laminar = reynolds < 1000.0
-    g = np.where(laminar, stokes * (1.0 + 0.15 * power), 0.44 * speed)
-    s_dg = np.where(laminar, stokes * 0.15 * 0.687 * power, 0.44 * speed)
+    g_laminar, g_turbulent = stokes * (1.0 + 0.15 * power), 0.44 * speed
+    laminar = (reynolds < 1000.0) & (g_laminar > g_turbulent)
+    g = np.where(laminar, g_laminar, g_turbulent)
+    s_dg = np.where(laminar, stokes * 0.15 * 0.687 * power, g_turbulent)
     return g, s_dg
 
 

@@ -97,7 +97,8 @@ class FluidParams:
         fluid_fraction_in_stress: multiply the stress of eq (11) by the fluid
             fraction 1 - C at the face (Egashira's form) instead of 1 (paper).
         drag_law: ``"constant"`` (C_D = drag_coefficient, paper's form),
-            ``"dallavalle"`` or ``"schiller_naumann"``.
+            ``"dallavalle"``, ``"dallavalle_linear"``, ``"schiller_naumann"`` or
+            ``"none"`` (:func:`~warpflow.fluid.drag.drag_speed_product`).
         drag_coefficient: C_D of the constant law [-].
         hindrance_exponent: n of the hindrance (1 - C)^(-n), 0 is off [-].
         above_surface: particles with centre above y_s feel no drag

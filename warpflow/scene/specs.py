@@ -351,7 +351,8 @@ class FluidSpec:
         fluid_fraction_in_stress: model.md [choice]: multiply tau_f by (1 - C)
             (Egashira's interstitial-fluid stress) or not (the paper, default).
         drag_law: "constant" (C_D = drag_coefficient, the paper's form, default),
-            "dallavalle", "schiller_naumann" or "none" (no drag on the grains and
+            "dallavalle", "dallavalle_linear" (0.44 + 24.4/Re, YADE's form),
+            "schiller_naumann" or "none" (no drag on the grains and
             no reaction on the fluid, which is still solved: clear water).
         drag_coefficient: C_D for the constant law [-].
         hindrance_exponent: n of the hindrance factor (1 - C)^-n; 0 is off.
