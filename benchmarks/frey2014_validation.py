@@ -46,7 +46,8 @@ def _with(base: dict, **section_changes) -> dict:
 #: friction, the one where the model transports, so that their effect can be measured.  Since the random walk
 #: is in the scene (this session) every variant has it unless it says "walk-off".
 VARIANTS = {
-    "base": ({}, None, None, "the validation scene: smooth side walls (Dean), W = 6.5 mm, phi_max = 0.51, "
+    "base": ({}, None, None, "the validation scene: smooth side walls (Dean), YADE's drag C_D = 0.44 + 24.4/Re, "
+                             "W = 6.5 mm, phi_max = 0.51, "
                              "the grains' random walk (eddy-turnover lifetime)"),
     "walk-off": ({"fluid": {"turbulent_fluctuations": "none"}}, None, None, "no random walk (the scene before it)"),
     "walk-local": ({"fluid": {"fluctuation_lifetime": "local"}}, None, None,
@@ -72,13 +73,14 @@ VARIANTS = {
     "base-seed1": ({}, None, 1, "the validation scene, seed 1"),
     "none-dt-half": (_with(_NONE, numerics="half"), None, None, "no side walls, dt = t_c / 40"),
     "none-schiller-naumann": (_with(_NONE, fluid={"drag_law": "schiller_naumann"}), None, None,
-                              "no side walls, Schiller-Naumann drag instead of Dallavalle"),
+                              "no side walls, Schiller-Naumann drag"),
     "schiller-naumann": ({"fluid": {"drag_law": "schiller_naumann"}}, None, None,
-                         "the validation scene with Schiller-Naumann drag (close to YADE's C_D = 0.44 + 24.4/Re)"),
-    "dallavalle-linear": ({"fluid": {"drag_law": "dallavalle_linear"}}, None, None,
-                          "the validation scene with YADE's drag C_D = 0.44 + 24.4/Re (Maurin et al.'s code)"),
-    "none-dallavalle-linear": (_with(_NONE, fluid={"drag_law": "dallavalle_linear"}), None, None,
-                               "no side walls, YADE's drag C_D = 0.44 + 24.4/Re"),
+                         "the validation scene with Schiller-Naumann drag"),
+    "dallavalle": ({"fluid": {"drag_law": "dallavalle"}}, None, None,
+                   "the validation scene with Dallavalle's own C_D = (0.63 + 4.8/sqrt(Re))^2 (the scenes before "
+                   "the fifth session)"),
+    "none-dallavalle": (_with(_NONE, fluid={"drag_law": "dallavalle"}), None, None,
+                        "no side walls, Dallavalle's own C_D = (0.63 + 4.8/sqrt(Re))^2"),
     "none-no-fluid-fraction": (_with(_NONE, fluid={"fluid_fraction_in_stress": False}), None, None,
                                "no side walls, phi_f = 1 in the stresses"),
     "none-no-viscous": (_with(_NONE, fluid={"viscous_stress": False}), None, None,

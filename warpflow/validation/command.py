@@ -1,4 +1,4 @@
-"""``warpflow validate frey2014 [--run 6|14|20 ...] [--duration S] [--device D] [--out DIR]``.
+"""``warpflow validate frey2014 [--run 6|14|20 ...] [--duration S] [--device D] [--out DIR] [--set F=V ...]``.
 
 :func:`add_validate_parser` adds the subcommand to the ``warpflow`` parser;
 :func:`validate_command` runs it (:func:`warpflow.validation.report.validate_frey2014`).
@@ -63,6 +63,9 @@ def add_validate_parser(sub, seconds, device, epilog: str, global_flags) -> None
     validate.add_argument("--length", type=_length, default=DEFAULT_LENGTH_DIAMETERS, metavar="L_OVER_D",
                           help=f"periodic length in grain diameters (default {DEFAULT_LENGTH_DIAMETERS})")
     validate.add_argument("--seed", type=_seed, default=0, help="seed of the bed and of the initial lattice (default 0)")
+    validate.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                          help="change a field of every run's scene (repeatable; the value a TOML literal), "
+                               "validated as in a scene file: e.g. fluid.side_wall_friction='\"smooth\"'")
     validate.add_argument("--no-progress", action="store_true", help="no progress bar")
     global_flags(validate, defaults=False)
     validate.set_defaults(func=validate_command)
@@ -94,5 +97,5 @@ def validate_command(args) -> int:
         raise ValueError(f"--duration {args.duration!r}: must be a finite number of seconds > 0")
     quiet = getattr(args, "quiet", False)
     validate_frey2014(runs=runs, duration=args.duration, device=args.device, out=out, length=args.length,
-                      seed=args.seed, progress=not (args.no_progress or quiet), command=_MARK)
+                      seed=args.seed, progress=not (args.no_progress or quiet), command=_MARK, assignments=args.set)
     return 0

@@ -238,7 +238,7 @@ def validate_frey2014(runs=(6, 14, 20), duration: float = DEFAULT_DURATION, devi
                       out: str | Path = "runs/validate-frey2014", length: int = frey2014.DEFAULT_LENGTH_DIAMETERS,
                       seed: int = 0, sample_interval: float = DEFAULT_SAMPLE_INTERVAL,
                       minimum_start: float = DEFAULT_MINIMUM_START, progress: bool = False, stream=None,
-                      command: str = "warpflow validate frey2014") -> list[CaseResult]:
+                      command: str = "warpflow validate frey2014", assignments=None) -> list[CaseResult]:
     """Run the validation (see the module docstring) and write its outputs into ``out``.
 
     Args:
@@ -253,6 +253,8 @@ def validate_frey2014(runs=(6, 14, 20), duration: float = DEFAULT_DURATION, devi
         progress: show each run's progress bar.
         stream: where the table and the run lines go (default stdout).
         command: recorded in summary.json (``warpflow validate`` recognises its own outputs by it).
+        assignments: ``SECTION.FIELD=VALUE`` changes (``--set``), the same for every run's scene,
+            validated as in a scene file before any run starts; recorded in summary.json.
 
     Returns:
         The :class:`CaseResult` of each run.
@@ -264,18 +266,29 @@ def validate_frey2014(runs=(6, 14, 20), duration: float = DEFAULT_DURATION, devi
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise ValueError(f"duration = {duration!r}: must be a finite number of seconds > 0")
     out = Path(out)
+    assignments = list(assignments or ())
+    scenes = {}
+    if assignments:  # every run's scene with the changes, validated before any compute
+        from warpflow.sweep.fields import apply_assignments
+
+        for run in runs:
+            scenes[run] = apply_assignments(frey2014.frey2014_scene(run, length, seed=seed, device=device or "cpu"),
+                                            assignments)
     results = []
     started = time.perf_counter()
     for run in runs:
-        result = _case(run, float(duration), length, seed, device, sample_interval, minimum_start, progress)
+        result = _case(run, float(duration), length, seed, device, sample_interval, minimum_start, progress,
+                       scene=scenes.get(run))
         results.append(result)
         print(f"frey2014 run {run}: Qs* = {result.qs_star:.4f} ± {result.qs_star_err:.4f} (averaged "
               f"{result.averaged_time:.1f} s from t = {result.start_time:.1f} s), wall {result.wall_time:.0f} s",
               file=stream, flush=True)
     settings = {"command": command, "runs": list(runs), "duration": duration, "device": device or "cpu", "length_diameters": length,
                 "seed": seed, "sample_interval": sample_interval, "minimum_start": minimum_start,
-                "total_wall_time": time.perf_counter() - started}
+                "set": assignments, "total_wall_time": time.perf_counter() - started}
     written = write_outputs(results, out, settings)
+    if assignments:
+        print("scene changes (every run): " + ", ".join(assignments), file=stream)
     print(format_table(results), file=stream)
     print(f"total wall time {settings['total_wall_time']:.0f} s; wrote " + ", ".join(str(p) for p in written),
           file=stream, flush=True)
