@@ -84,3 +84,24 @@ def test_event_overflow_without_a_copy_stops_with_a_status(device):
     status, message = sim._take_events()
     assert status is RunStatus.OVERFLOW
     assert f"capacity {sim.records.event_capacity}" in message and "step 100" in message
+
+
+def test_staged_chunk_reads_are_the_two_reads(device):
+    """read_chunk's staged path (on CUDA with collision events: the flags and the event count in one pinned
+    buffer, one wait) gives what the two separate reads give: a run with it forced on (also on the CPU, where
+    it is off by default) is bit-identical to one with it off, events, overflow regrowths and state."""
+    runs = []
+    for staged in (False, True):
+        sim = Simulation(_collisional_scene(device))
+        sim.records.staged_reads = staged
+        sim.run(steps=6000)
+        sim.records._allocate_events(2)  # tiny buffer: the pending count must come back right for the replay
+        sim.stepper.invalidate()
+        sim._events_pending = 2
+        result = sim.run(steps=3000)
+        runs.append((result, sim.take_collision_events(), sim.positions(), sim.records.flags.numpy()))
+    (a, events_a, pos_a, flags_a), (b, events_b, pos_b, flags_b) = runs
+    assert a.success and b.success and a.event_regrowths == b.event_regrowths >= 1
+    assert len(events_a) > 0 and np.array_equal(events_a, events_b)
+    np.testing.assert_array_equal(pos_a, pos_b)
+    np.testing.assert_array_equal(flags_a, flags_b)

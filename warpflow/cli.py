@@ -12,6 +12,7 @@
     warpflow export STORE --format vtu|gsd|xyz [--out DIR] [--every K]
     warpflow animate STORE [--out FILE.mp4|FILE.gif] [--every K] [--fps N] [--window M]
     warpflow validate frey2014 [--run 6|14|20 ...] [--duration S] [--device D] [--out DIR] [--length L_OVER_D] [--seed N]
+                      [--set SECTION.FIELD=VALUE ...]
 
 SCENE is a preset name (``warpflow scenes`` lists them) or a TOML file.
 

@@ -371,8 +371,8 @@ class Simulation:
         while True:
             self.records.begin_chunk(self.step)
             self.stepper.run(self._buffers, parity, count)
-            flags = self.records.flags.numpy()
-            pending = self._events_pending = self.records.pending_events()
+            flags, pending = self.records.read_chunk()
+            self._events_pending = pending
             if pending <= self.records.event_capacity or not backed_up:
                 break
             # overflow: more events than the buffer holds; grow it and run the chunk again
