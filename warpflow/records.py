@@ -100,8 +100,7 @@ class Records:
         self._first_step_staged = self._first_step_host.numpy()
         # on CUDA with collision events, a chunk's flags and event count come back in one wait (read_chunk)
         self.staged_reads = model.device.is_cuda and self.record_collisions
-        self._read_host = wp.zeros(FLAG_COUNT + 1, dtype=wp.int32, device="cpu", pinned=model.device.is_cuda)
-        self._read_staged = self._read_host.numpy()
+        self._stage_read_buffers(wp)
         if event_capacity is None:
             event_capacity = max(4096, 8 * n) if self.record_collisions else 1
         self._allocate_events(event_capacity)
@@ -147,21 +146,29 @@ class Records:
             self._first_step_staged[0] = first_step  # the last chunk's copy has run: its flags were read since
             wp.copy(self.chunk_first_step, self._first_step_host)
 
+    def _flag_array(self):
+        """The device flags a chunk reads back (a single run's; an ensemble's per-scene rows)."""
+        return self.flags
+
+    def _stage_read_buffers(self, wp) -> None:
+        pinned = self.model.device.is_cuda
+        source = self._flag_array()
+        self._flags_host = wp.zeros(source.shape, dtype=wp.int32, device="cpu", pinned=pinned)
+        self._count_host = wp.zeros(1, dtype=wp.int32, device="cpu", pinned=pinned)
+
     def read_chunk(self) -> tuple[np.ndarray, int]:
         """A chunk's flags (a host copy) and the events it emitted (:meth:`pending_events`).
 
-        With :attr:`staged_reads` (CUDA, collision events recorded) both are copied into one pinned host
-        buffer and read after one wait, not two synchronous copies."""
+        With :attr:`staged_reads` (CUDA, collision events recorded) both are copied into pinned host
+        buffers and read after one wait, not two synchronous copies."""
         if not self.staged_reads:
-            return self.flags.numpy().copy(), self.pending_events()
+            return self._flag_array().numpy().copy(), self.pending_events()
         import warp as wp
 
-        from warpflow.kernels.layout import FLAG_COUNT
-
-        wp.copy(self._read_host, self.flags, count=FLAG_COUNT)
-        wp.copy(self._read_host, self.event_count, dest_offset=FLAG_COUNT, count=1)
+        wp.copy(self._flags_host, self._flag_array())
+        wp.copy(self._count_host, self.event_count)
         wp.synchronize_device(self.model.device)
-        return self._read_staged[:FLAG_COUNT].copy(), int(self._read_staged[FLAG_COUNT])
+        return self._flags_host.numpy().copy(), int(self._count_host.numpy()[0])
 
     def pending_events(self) -> int:
         """Events the last chunk emitted (may exceed the capacity: overflow)."""

@@ -133,9 +133,14 @@ def test_dry_scenes_on_a_cpu_team_are_their_single_runs(device):
         assert ens.neighbours.rebuilds[k] == sim.counters["rebuilds"]
 
 
-def test_an_event_buffer_overflow_replays_the_chunk(device):
+@pytest.mark.parametrize("staged", [False, True], ids=["two-reads", "staged-reads"])
+def test_an_event_buffer_overflow_replays_the_chunk(device, staged):
+    """A chunk that overflows a tiny event buffer is replayed: every scene's events and state are its single
+    run's, also with the chunk's flags and event count read in one wait (Records.read_chunk's CUDA path,
+    forced here on every device)."""
     scenes = three_scenes(device)
     ens = Ensemble(scenes)
+    ens.records.staged_reads = staged or ens.records.staged_reads
     ens.records._allocate_events(2)  # far too small: the first chunk with events overflows
     ens._refresh_records()
     ens._events_pending = 2  # the first chunk counts as at risk: it runs from a copy of its first state

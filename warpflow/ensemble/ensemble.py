@@ -232,8 +232,8 @@ class Ensemble:
         while True:
             self.records.begin_chunk(self.step)
             self.stepper.run(self._buffers, parity, count)
-            flags = self.records.read_flags()
-            pending = self._events_pending = self.records.pending_events()
+            flags, pending = self.records.read_chunk()  # (B, FLAG_COUNT) flags; one wait on CUDA with events
+            self._events_pending = pending
             if pending <= self.records.event_capacity or not backed_up:
                 break
             self.records.grow_events(pending)

@@ -53,9 +53,8 @@ class EnsembleRecords(Records):
         init[:, list(FLAG_INDEX_SLOTS)] = NO_PARTICLE
         self.scene_flags.assign(init)
 
-    def read_flags(self) -> np.ndarray:
-        """(B, FLAG_COUNT) flags of the last chunk."""
-        return self.scene_flags.numpy().copy()
+    def _flag_array(self):
+        return self.scene_flags
 
     def reset_scene_flags(self, flags: np.ndarray, scenes) -> np.ndarray:
         """Clear the rebuild flag of every scene and all flags of ``scenes`` (failed: frozen); returns the new flags
