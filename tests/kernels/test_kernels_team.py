@@ -237,9 +237,11 @@ def test_the_snippets_are_valid_cuda_code_too(tmp_path):
 @pytest.mark.parametrize("options", [
     dict(),
     dict(with_fluid=True, drag_law="dallavalle", hindrance=True, turbulent_fluctuations=True, record_forces=True),
-    dict(with_fluid=True, record_collisions=True, flat_wall=True, interpolated_contact_timing=True, side_wall_friction=True),
-    dict(with_fluid=True, batched=True, turbulent_fluctuations=True, record_forces=True, record_collisions=True),
-], ids=["dry", "wet-forces-walk", "collisions-flat-wall-side-walls", "batched"])
+    dict(with_fluid=True, drag_law="schiller_naumann", record_collisions=True, flat_wall=True,
+         interpolated_contact_timing=True, side_wall_friction=True),
+    dict(with_fluid=True, drag_law="dallavalle_linear", batched=True, turbulent_fluctuations=True, record_forces=True,
+         record_collisions=True),
+], ids=["dry", "wet-forces-walk", "schiller-naumann-collisions-flat-wall-side-walls", "dallavalle-linear-batched"])
 def test_the_cuda_substep_kernels_compile(options, tmp_path):
     """The one-thread substep as CUDA builds it (slot-major history), compiled by NVRTC for sm_90 without a GPU:
     the CUDA kernels are not run on this machine, so at least they must compile (skipped without NVRTC)."""
