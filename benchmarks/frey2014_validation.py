@@ -81,6 +81,8 @@ VARIANTS = {
                    "the fifth session)"),
     "none-dallavalle": (_with(_NONE, fluid={"drag_law": "dallavalle"}), None, None,
                         "no side walls, Dallavalle's own C_D = (0.63 + 4.8/sqrt(Re))^2"),
+    "none-no-added-mass": (_with(_NONE, particles={"added_mass_coefficient": 0.0}), None, None,
+                           "no side walls, no added mass (the reference model's grains have none)"),
     "none-no-fluid-fraction": (_with(_NONE, fluid={"fluid_fraction_in_stress": False}), None, None,
                                "no side walls, phi_f = 1 in the stresses"),
     "none-no-viscous": (_with(_NONE, fluid={"viscous_stress": False}), None, None,
