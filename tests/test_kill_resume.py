@@ -91,3 +91,32 @@ def test_killed_runs_resume_bit_identically(scene_file, reference, tmp_path):
             assert resumed.returncode == 0, resumed.stderr
         _assert_same_store(ref, out)
     assert cut_short >= 1, "no kill landed inside the run: the instants are too early or too late for this machine"
+
+
+def test_sigterm_stops_at_a_chunk_end_with_a_checkpoint_and_resume_goes_on(scene_file, reference, tmp_path):
+    """A `warpflow run` sent SIGTERM (what a batch scheduler sends before its time limit) stops at the end of
+    the chunk it arrived in with exit status 143, a one-line message, and a checkpoint at the stop (the
+    store's latest checkpoint is at the time the message names); `warpflow resume` then ends bit-identical
+    to the run never stopped."""
+    import re
+
+    from warpflow.simulation import Simulation
+
+    ref, appeared, wall = reference
+    out = tmp_path / "terminated.zarr"
+    process = subprocess.Popen(_run_args(scene_file, out), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    started = time.perf_counter()
+    while not (out / "zarr.json").exists() and process.poll() is None:
+        time.sleep(0.01)
+    time.sleep(max(0.0, appeared + 0.4 * (wall - appeared) - (time.perf_counter() - started)))
+    assert process.poll() is None, "the run ended before the signal: this machine is faster than the test assumes"
+    os.kill(process.pid, signal.SIGTERM)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 143, err
+    assert err.count("\n") == 1 and "terminated (SIGTERM) at t = " in err and "from a checkpoint at the stop" in err
+    stopped_at = float(re.search(r"at t = (\S+) s;", err).group(1))
+    assert 0.0 < stopped_at < float(DURATION)
+    assert Simulation.from_checkpoint(out).time == pytest.approx(stopped_at, rel=1e-5)
+    resumed = _cli("resume", str(out))
+    assert resumed.returncode == 0, resumed.stderr
+    _assert_same_store(ref, out)

@@ -26,7 +26,8 @@ Exit status (:data:`EXIT_CODES`): 0 done; 2 refused, with one line
 on stderr and nothing computed or written (a bad scene, argument, path or
 device); 3 a run that started and stopped early (instability, contact-slot
 overflow, fluid non-convergence), with the diagnosis on one line and the
-store keeping everything written up to the stop; 130 interrupted (Ctrl-C).
+store keeping everything written up to the stop; 130 interrupted (Ctrl-C),
+143 terminated (SIGTERM), both at the end of a chunk with a checkpoint there.
 ``--debug`` adds the traceback to an error.
 """
 
@@ -45,13 +46,15 @@ EXIT_OK = 0
 EXIT_REFUSED = 2
 EXIT_STOPPED = 3
 EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
 
 #: what each exit status of ``warpflow`` means
 EXIT_CODES = {
     EXIT_OK: "done",
     EXIT_REFUSED: "refused before any compute: a bad scene, argument, path or device (one line on stderr)",
     EXIT_STOPPED: "a run stopped early (instability, overflow, fluid non-convergence); the store keeps what was written",
-    EXIT_INTERRUPTED: "interrupted (Ctrl-C); the store keeps what was written",
+    EXIT_INTERRUPTED: "interrupted (Ctrl-C); the store keeps what was written and a checkpoint at the stop",
+    EXIT_TERMINATED: "terminated (SIGTERM, e.g. a batch scheduler); the store keeps what was written and a checkpoint at the stop",
 }
 
 #: largest run in substeps a --duration may ask for (2^53: exact as a float)
@@ -304,7 +307,8 @@ class _Parser(argparse.ArgumentParser):
 _EPILOG = (
     "exit status: 0 done; 2 refused before any compute (a bad scene, argument, path or device: one line "
     "'warpflow: error: ...' on stderr); 3 a run stopped early (the diagnosis on one line; the store keeps "
-    "everything written); 130 interrupted. --debug adds the traceback."
+    "everything written); 130 interrupted (Ctrl-C), 143 terminated (SIGTERM): a checkpoint at the stop, "
+    "warpflow resume goes on. --debug adds the traceback."
 )
 
 
@@ -398,6 +402,12 @@ def _one_line(error: BaseException) -> str:
     return "warpflow: error: " + " ".join(text.split())
 
 
+def _is_terminated(interrupt: BaseException) -> bool:
+    from warpflow.interrupts import Terminated
+
+    return isinstance(interrupt, Terminated)
+
+
 def main(argv=None) -> int:
     """Run the command line; returns the exit status (:data:`EXIT_CODES`)."""
     parser = build_parser()
@@ -413,13 +423,14 @@ def main(argv=None) -> int:
     configure(-1 if args.quiet else (1 if args.verbose else 0))
     try:
         return args.func(args)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as interrupt:
         if args.debug:
             import traceback
 
             traceback.print_exc()
-        print("warpflow: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        terminated = _is_terminated(interrupt)
+        print(f"warpflow: {'terminated (SIGTERM)' if terminated else 'interrupted'}", file=sys.stderr)
+        return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
     except _stopped_errors() as error:  # a run outside `run` (accuracy) that stopped early
         if args.debug:
             import traceback

@@ -130,10 +130,14 @@ def execute(sim, writer, steps: int, out: Path, figures_dir: Path, args) -> int:
         print(f"warpflow: error: run stopped at step {sim.step} (t = {sim.time:.6g} s): {cli._one_line(error).removeprefix('warpflow: error: ')}; "
               f"the store {out} keeps everything written before the stop", file=sys.stderr)
         return cli.EXIT_STOPPED
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as interrupt:
         writer.close()
-        print(f"warpflow: interrupted at t = {sim.time:.6g} s; the store {out} keeps everything written so far", file=sys.stderr)
-        return cli.EXIT_INTERRUPTED
+        terminated = cli._is_terminated(interrupt)
+        where = ("its last checkpoint (stopped mid-chunk by a second signal)" if sim.torn
+                 else "a checkpoint at the stop")
+        print(f"warpflow: {'terminated (SIGTERM)' if terminated else 'interrupted'} at t = {sim.time:.6g} s; the store "
+              f"{out} keeps everything written so far; warpflow resume {out} goes on from {where}", file=sys.stderr)
+        return cli.EXIT_TERMINATED if terminated else cli.EXIT_INTERRUPTED
     writer.close()
     t = result.timings
     log.info(f"{result.message}: simulated {result.simulated_time:.4g} s in {result.wall_time:.1f} s wall "

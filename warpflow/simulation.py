@@ -291,6 +291,17 @@ class Simulation:
             w.write(self.view)
         self._end_interval()
 
+    @property
+    def torn(self) -> bool:
+        """Whether the last run() was stopped mid-chunk (a second Ctrl-C or SIGTERM): it refuses to go on."""
+        return self._interrupts.torn
+
+    def _stop_if_interrupted(self) -> None:
+        """At a chunk's end: raise a held Ctrl-C or SIGTERM after a checkpoint of the (whole) state."""
+        if self._interrupts.pending:
+            self._checkpoint(final=True)
+            self._interrupts.check()
+
     def _checkpoint(self, final: bool) -> None:
         """Hand the full state to every writer that keeps checkpoints and wants one now (or at the end)."""
         keepers = [w for w in self.writers if hasattr(w, "checkpoint_due") and (final or w.checkpoint_due(self.view))]
@@ -477,7 +488,9 @@ class Simulation:
                     self.timings["output"] += time.perf_counter() - t0
                     if bar is not None:
                         bar.write(self.view)
-                    self._interrupts.check()  # a Ctrl-C of this chunk: raised now, with the chunk whole
+                    self._stop_if_interrupted()  # a Ctrl-C or SIGTERM of this chunk: raised now, with the chunk whole
+                if status is RunStatus.FINISHED:
+                    self._stop_if_interrupted()
         except diagnosis.RECOVERABLE as error:
             status, message = diagnosis.from_exception(self, error)
         finally:

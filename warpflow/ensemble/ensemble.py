@@ -173,6 +173,12 @@ class Ensemble:
             for w in run.writers:
                 w.close()
 
+    def _stop_if_interrupted(self) -> None:
+        """At a chunk's end: raise a held Ctrl-C or SIGTERM after a checkpoint of every running scene."""
+        if self._interrupts.pending:
+            self._checkpoint(self._active(), final=True)
+            self._interrupts.check()
+
     def _checkpoint(self, runs: list[SceneRun], final: bool) -> None:
         """Each of ``runs``' writers that keeps checkpoints and wants one now (or at the end) gets its scene's,
         in the single-run format (:mod:`warpflow.ensemble.checkpoints`)."""
@@ -409,7 +415,8 @@ class Ensemble:
                     self.timings["output"] += time.perf_counter() - t0
                     if bar is not None:
                         bar.write(_Clock(self))
-                    self._interrupts.check()  # a Ctrl-C of this chunk: raised now, with the chunk whole
+                    self._stop_if_interrupted()  # a Ctrl-C or SIGTERM of this chunk: raised now, with the chunk whole
+                self._stop_if_interrupted()
         finally:
             if bar is not None:
                 bar.close()
