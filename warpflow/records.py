@@ -95,12 +95,14 @@ class Records:
             self.event_count = wp.zeros(1, dtype=wp.int32)
             # periodic images crossed along x by each mobile particle (unwrapped x = x + images L)
             self.images = wp.zeros(max(n, 1), dtype=wp.int32)
+        pinned = model.device.is_cuda
         # the chunk's first substep is staged in host memory (pinned on CUDA) and copied, with no allocation
-        self._first_step_host = wp.zeros(1, dtype=wp.int64, device="cpu", pinned=model.device.is_cuda)
+        self._first_step_host = wp.zeros(1, dtype=wp.int64, device="cpu", pinned=pinned)
         self._first_step_staged = self._first_step_host.numpy()
         # on CUDA with collision events, a chunk's flags and event count come back in one wait (read_chunk)
         self.staged_reads = model.device.is_cuda and self.record_collisions
-        self._stage_read_buffers(wp)
+        self._flags_host = wp.zeros(self._flag_array().shape, dtype=wp.int32, device="cpu", pinned=pinned)
+        self._count_host = wp.zeros(1, dtype=wp.int32, device="cpu", pinned=pinned)
         if event_capacity is None:
             event_capacity = max(4096, 8 * n) if self.record_collisions else 1
         self._allocate_events(event_capacity)
@@ -149,12 +151,6 @@ class Records:
     def _flag_array(self):
         """The device flags a chunk reads back (a single run's; an ensemble's per-scene rows)."""
         return self.flags
-
-    def _stage_read_buffers(self, wp) -> None:
-        pinned = self.model.device.is_cuda
-        source = self._flag_array()
-        self._flags_host = wp.zeros(source.shape, dtype=wp.int32, device="cpu", pinned=pinned)
-        self._count_host = wp.zeros(1, dtype=wp.int32, device="cpu", pinned=pinned)
 
     def read_chunk(self) -> tuple[np.ndarray, int]:
         """A chunk's flags (a host copy) and the events it emitted (:meth:`pending_events`).

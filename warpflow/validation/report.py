@@ -267,18 +267,16 @@ def validate_frey2014(runs=(6, 14, 20), duration: float = DEFAULT_DURATION, devi
         raise ValueError(f"duration = {duration!r}: must be a finite number of seconds > 0")
     out = Path(out)
     assignments = list(assignments or ())
-    scenes = {}
-    if assignments:  # every run's scene with the changes, validated before any compute
-        from warpflow.sweep.fields import apply_assignments
+    from warpflow.sweep.fields import apply_assignments
 
-        for run in runs:
-            scenes[run] = apply_assignments(frey2014.frey2014_scene(run, length, seed=seed, device=device or "cpu"),
-                                            assignments)
+    # every run's scene with the changes, validated before any compute
+    scenes = {run: apply_assignments(frey2014.frey2014_scene(run, length, seed=seed, device=device or "cpu"), assignments)
+              for run in runs}
     results = []
     started = time.perf_counter()
     for run in runs:
         result = _case(run, float(duration), length, seed, device, sample_interval, minimum_start, progress,
-                       scene=scenes.get(run))
+                       scene=scenes[run])
         results.append(result)
         print(f"frey2014 run {run}: Qs* = {result.qs_star:.4f} ± {result.qs_star_err:.4f} (averaged "
               f"{result.averaged_time:.1f} s from t = {result.start_time:.1f} s), wall {result.wall_time:.0f} s",
