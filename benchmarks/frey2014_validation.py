@@ -42,13 +42,19 @@ def _with(base: dict, **section_changes) -> dict:
 
 
 #: name -> (scene changes for Scene.replace, L/d or None for --length, seed or None for --seed, what it tests).
-#: "base" is the validation scene; the "none-*" variants change one more thing in the scene without side-wall
-#: friction, the one where the model transports, so that their effect can be measured.  Since the random walk
-#: is in the scene (this session) every variant has it unless it says "walk-off".
+#: "base" is the validation scene (its wall law and local lifetime since the sixth session, so the variants
+#: named "walk-local", written before, now repeat the default's lifetime, and the "none-*" variants, the scene
+#: without side-wall friction with one more change, carry the local lifetime too).  Every variant has the
+#: random walk unless it says "walk-off".
 VARIANTS = {
-    "base": ({}, None, None, "the validation scene: smooth side walls (Dean), YADE's drag C_D = 0.44 + 24.4/Re, "
-                             "W = 6.5 mm, phi_max = 0.51, "
-                             "the grains' random walk (eddy-turnover lifetime)"),
+    "base": ({}, None, None, "the validation scene (sixth session): the reference code's side-wall law on the fluid "
+                             "(yade_natural_log), YADE's drag C_D = 0.44 + 24.4/Re, W = 6.5 mm, phi_max = 0.51, "
+                             "the grains' random walk with YADE's local lifetime"),
+    "walls-smooth": ({"fluid": {"side_wall_friction": "smooth"}}, None, None,
+                     "the physical smooth-wall law (Dean with the laminar floor), the local lifetime"),
+    "walls-smooth-eddy": ({"fluid": {"side_wall_friction": "smooth", "fluctuation_lifetime": "eddy_turnover"}},
+                          None, None, "the validation scene of the third to fifth sessions: smooth walls, "
+                          "the eddy-turnover lifetime"),
     "walk-off": ({"fluid": {"turbulent_fluctuations": "none"}}, None, None, "no random walk (the scene before it)"),
     "walk-local": ({"fluid": {"fluctuation_lifetime": "local"}}, None, None,
                    "random walk with YADE's local lifetime 0.33 kappa z / u*"),
@@ -86,7 +92,14 @@ VARIANTS = {
     "none-walk-local-seed1": (_with(_NONE, fluid={"fluctuation_lifetime": "local"}), None, 1,
                               "no side walls, the local random-walk lifetime, seed 1"),
     "laminar-walk-local": ({"fluid": {"side_wall_friction": "laminar", "fluctuation_lifetime": "local"}}, None, None,
-                           "laminar side walls (the least friction of any wall law), the local random-walk lifetime"),
+                           "laminar side walls (the least friction of any physical wall law), the local random-walk lifetime"),
+    "yade-walls-walk-local": ({"fluid": {"side_wall_friction": "yade_natural_log", "fluctuation_lifetime": "local"}}, None, None,
+                              "the reference code's wall law (below laminar), the local random-walk lifetime: "
+                              "the reference model's configuration"),
+    "yade-walls-walk-local-seed1": ({"fluid": {"side_wall_friction": "yade_natural_log", "fluctuation_lifetime": "local"}}, None, 1,
+                                    "the reference code's wall law, the local lifetime, seed 1"),
+    "yade-walls": ({"fluid": {"side_wall_friction": "yade_natural_log"}}, None, None,
+                   "the reference code's wall law, the eddy-turnover lifetime"),
     "none-no-added-mass": (_with(_NONE, particles={"added_mass_coefficient": 0.0}), None, None,
                            "no side walls, no added mass (the reference model's grains have none)"),
     "none-no-fluid-fraction": (_with(_NONE, fluid={"fluid_fraction_in_stress": False}), None, None,

@@ -51,8 +51,9 @@ CONTACT_TIMING_OPTIONS = ("interpolated", "step")
 #: fluid.above_surface: what a grain whose centre is above the free surface feels.
 ABOVE_SURFACE_OPTIONS = ("dry", "submerged")
 #: fluid.side_wall_friction: the shear of the two side walls of a channel of width W on the fluid
-#: (none, plane-Poiseuille laminar, smooth-wall turbulent with the laminar floor; warpflow.fluid.walls).
-SIDE_WALL_FRICTION_OPTIONS = ("none", "laminar", "smooth")
+#: (none, plane-Poiseuille laminar, smooth-wall turbulent with the laminar floor, the reference code's
+#: law; warpflow.fluid.walls).
+SIDE_WALL_FRICTION_OPTIONS = ("none", "laminar", "smooth", "yade_natural_log")
 #: fluid.turbulent_fluctuations: the fluid velocity each grain sees, U(y) alone or plus a discrete
 #: random walk (warpflow.fluid.fluctuations); its lifetime law and the correlation of u' and v'.
 FLUCTUATION_OPTIONS = ("none", "random_walk")

@@ -32,6 +32,7 @@ OPTIONS = [
     dict(viscous_stress=True, fluid_fraction_in_stress=True, side_wall_friction="smooth", channel_width=0.01),
     dict(side_wall_friction="laminar", channel_width=0.004, hindrance_exponent=2),
     dict(side_wall_friction="smooth", fluid_fraction_in_stress=True, gravity_option="steady"),
+    dict(side_wall_friction="yade_natural_log", fluid_fraction_in_stress=True, channel_width=0.0065),
     dict(drag_coefficient=1.0, roughness_height=1e-4, karman=0.41, k_f=0.2, slope_regularisation=1e-3),
     dict(density=1200.0, kinematic_viscosity=3e-6, gravity=9.0, added_mass_coefficient=0.3, tolerance=1e-8),
     dict(bed_y=0.01, slope=math.radians(8.0), diameter=3e-3, periodic_length=0.3),

@@ -9,7 +9,8 @@ Each against an analytic or published value:
   U = (g sin(theta) W^2 / 12 nu) (1 - cosh(k (h - y)) / cosh(k h)), k = sqrt(12) / W;
 - viscous + Li-Sawamoto in clear water: the algebraic shear rate of
   nu S + kappa^2 y^2 S^2 = g sin(theta) (h - y), integrated by quadrature;
-- Dean's (1978) wall friction and its crossover with the laminar law;
+- Dean's (1978) wall friction and its crossover with the laminar law; the
+  reference code's ("yade_natural_log") law against its own fixed-point iteration;
 - the width conversion: C over W is the slab's C d / W, and the drag reaction
   integrates to minus the drag on the particles over a W-wide channel.
 """
@@ -27,7 +28,8 @@ from warpflow.fluid.drag import particle_drag
 from warpflow.fluid.mixing import mixing_length_at_faces, viscous_coefficient
 from warpflow.fluid.reference import layer_areas_reference
 from warpflow.fluid.residual import fluid_residual
-from warpflow.fluid.walls import DEAN_COEFFICIENT, laminar_turbulent_crossover, wall_shear_stress
+from warpflow.fluid.walls import (DEAN_COEFFICIENT, YADE_MIN_REYNOLDS, laminar_turbulent_crossover,
+                                  wall_shear_stress, yade_friction_factor)
 from warpflow.scene import FluidSpec, SceneError
 
 # A Frey-like flume (Frey 2014): d = 6 mm glass beads in a 6.5 mm wide channel on a 10 % slope.
@@ -195,6 +197,44 @@ def test_wall_law_continuous_and_slope_matches_finite_differences():
     np.testing.assert_allclose(slope, (plus - minus) / (2 * step), rtol=1e-6)
 
 
+def _yade_fixed_point(reynolds):
+    """HydroForceEngine's own iteration (f <- (2 ln(Re sqrt f) + 0.32)^-2 from f = 0.32^-2), run to round-off."""
+    f = 0.32**-2
+    for _ in range(2000):
+        f = (2.0 * math.log(reynolds * math.sqrt(f)) + 0.32) ** -2
+    return f
+
+
+def test_yade_wall_law_against_the_reference_iteration():
+    """f of the "yade_natural_log" law is the root the reference code's iteration converges to (Re >= 20, where it contracts
+    well), to 1e-13; tau_w = f rho U^2 / 8 lies below the laminar 6 rho nu U / W up to Re ~ 2e4 and ~5x below
+    Dean's; continuous at the frozen Re = 5 and odd; its slope is the finite-difference one."""
+    rho, nu = 1000.0, 1e-6
+    reynolds = np.array([20.0, 100.0, 650.0, 3250.0, 6500.0, 1e5])
+    friction, x = yade_friction_factor(reynolds)
+    np.testing.assert_allclose(friction, [_yade_fixed_point(r) for r in reynolds], rtol=1e-13)
+    np.testing.assert_allclose(x + 2 * np.log(x), 2 * np.log(reynolds) + 0.32, rtol=1e-15)
+    u = reynolds * nu / WIDTH
+    tau, _ = wall_shear_stress(u, "yade_natural_log", WIDTH, rho, nu)
+    np.testing.assert_allclose(tau, friction * rho * u**2 / 8, rtol=1e-14)
+    laminar, _ = wall_shear_stress(u, "laminar", WIDTH, rho, nu)
+    dean, _ = wall_shear_stress(u, "smooth", WIDTH, rho, nu)
+    assert np.all(tau[:-1] < laminar[:-1]) and tau[-1] > laminar[-1]  # crosses the laminar value between 6500 and 1e5
+    assert tau[3] / dean[3] == pytest.approx(0.19, abs=0.02)  # U = 0.5 m/s: f = 0.0075 against Dean's 0.039
+    u_min = YADE_MIN_REYNOLDS * nu / WIDTH
+    below, _ = wall_shear_stress(np.array([u_min * (1 - 1e-10)]), "yade_natural_log", WIDTH, rho, nu)
+    above, _ = wall_shear_stress(np.array([u_min * (1 + 1e-10)]), "yade_natural_log", WIDTH, rho, nu)
+    assert above[0] == pytest.approx(below[0], rel=1e-8)
+    v = np.array([-1.0, -0.2, -1e-5, 0.0, 1e-5, 3e-4, 0.05, 0.7])
+    tau_v, slope = wall_shear_stress(v, "yade_natural_log", WIDTH, rho, nu)
+    np.testing.assert_array_equal(tau_v, -wall_shear_stress(-v, "yade_natural_log", WIDTH, rho, nu)[0])
+    assert tau_v[3] == 0.0 and np.all(slope >= 0.0)
+    step = 1e-9
+    plus, _ = wall_shear_stress(v + step, "yade_natural_log", WIDTH, rho, nu)
+    minus, _ = wall_shear_stress(v - step, "yade_natural_log", WIDTH, rho, nu)
+    np.testing.assert_allclose(slope, (plus - minus) / (2 * step), rtol=1e-5, atol=1e-7)  # at U = 0: f rho step / 4
+
+
 def test_wall_law_refuses_bad_input():
     with pytest.raises(ValueError, match="side_wall_friction = 'rough'"):
         wall_shear_stress(np.zeros(2), "rough", WIDTH, 1000.0, 1e-6)
@@ -226,7 +266,7 @@ def test_layer_averager_over_the_width_is_the_slab_times_d_over_w(device):
         LayerAverager(25, D, 0.6, 0.0, DEPTH, device=device, width=0.005)
 
 
-@pytest.mark.parametrize("wall", ["none", "smooth"])
+@pytest.mark.parametrize("wall", ["none", "smooth", "yade_natural_log"])
 def test_drag_reaction_over_the_width_balances_the_particles(wall, device):
     """sum_j D_j dy L W = -sum_p F_x,p: the reaction per fluid volume is over the W-wide channel; the stress split
     tau_f + tau_p (+ wall) = total at the bed.  (Centres above the bed cell's centre: below it the adjoint drops the
@@ -293,7 +333,7 @@ def test_params_refuse_bad_closure_fields(field, value, fragment):
     ("channel_width", -0.1, "fluid.channel_width = -0.1"),
     ("viscous_stress", "yes", "fluid.viscous_stress = 'yes': must be true or false"),
     ("max_volume_fraction", 0.0, "fluid.max_volume_fraction = 0.0: must lie in (0, 1)"),
-    ("side_wall_friction", "rough", "fluid.side_wall_friction = 'rough': must be one of 'none', 'laminar', 'smooth'"),
+    ("side_wall_friction", "rough", "fluid.side_wall_friction = 'rough': must be one of 'none', 'laminar', 'smooth', 'yade_natural_log'"),
 ])
 def test_fluid_spec_refuses_bad_closure_fields(field, value, fragment):
     with pytest.raises(SceneError) as error:

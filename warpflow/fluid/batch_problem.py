@@ -29,11 +29,11 @@ import numpy as np
 
 from warpflow.fluid.drag import hindrance_factor
 from warpflow.fluid.interpolation import interpolation_weights
-from warpflow.fluid.walls import DEAN_COEFFICIENT
+from warpflow.fluid.walls import DEAN_COEFFICIENT, yade_wall_stress
 
 __all__ = ["BatchProblem", "ranges"]
 
-_WALL_CODES = {"none": 0, "laminar": 1, "smooth": 2}
+_WALL_CODES = {"none": 0, "laminar": 1, "smooth": 2, "yade_natural_log": 3}
 
 
 def ranges(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
@@ -120,6 +120,8 @@ class BatchProblem:
         factors = [0.5 * DEAN_COEFFICIENT * p.density * (p.width / p.kinematic_viscosity) ** -0.25 for p in params]
         L["smooth_factor"] = per_scene(factors)[lay_scene]
         L["smooth_slope"] = per_scene([1.75 * f for f in factors])[lay_scene]
+        L["width_over_nu"] = per_scene([p.width / p.kinematic_viscosity for p in params])[lay_scene]
+        L["density"] = per_scene([p.density for p in params])[lay_scene]
 
         face_scene = np.repeat(np.arange(count), M + 1)
         f = np.arange(face_scene.size) - face_off[face_scene]
@@ -231,6 +233,7 @@ class BatchProblem:
         wall = S["wall"][self.lay_scene]
         self.wall_layers = _where_index(wall > 0)
         self.smooth_layers = _where_index(wall == 2)
+        self.yade_layers = _where_index(wall == 3)
         if P is None:
             return
         self.part = P
@@ -394,6 +397,12 @@ class BatchProblem:
             use = np.abs(turbulent) > np.abs(laminar)
             tau[smooth] = np.where(use, turbulent, laminar)
             derivative[smooth] = np.where(use, turbulent_slope, derivative[smooth])
+        yade = self.yade_layers
+        if yade is not None:
+            if isinstance(index, np.ndarray):
+                yade = np.searchsorted(index, yade)
+            layers = index[yade] if isinstance(index, np.ndarray) else yade
+            tau[yade], derivative[yade] = yade_wall_stress(u[yade], L["width_over_nu"][layers], L["density"][layers])
         factor = L["wall_factor"][index]
         return index, factor * tau, factor * derivative
 

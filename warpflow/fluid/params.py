@@ -121,7 +121,8 @@ class FluidParams:
             (default), ``"laminar"`` (plane Poiseuille between the walls,
             tau_w = 6 rho nu U / W) or ``"smooth"`` (hydraulically smooth
             walls: the larger of the laminar value and Dean's (1978)
-            turbulent channel law tau_w = 0.0365 rho U^2 (|U| W / nu)^(-1/4)).
+            turbulent channel law tau_w = 0.0365 rho U^2 (|U| W / nu)^(-1/4))
+            or ``"yade_natural_log"`` (the law of Maurin et al.'s code, below laminar).
         tolerance: Newton stops when max_j |R_j| <= tolerance * residual
             scale, the scale being (driving force per volume) * h / dy, the
             size of each stress-divergence term of the residual (so the

@@ -16,8 +16,19 @@ hydraulically smooth channel of gap W at the bulk velocity U:
   Re_m = |U| W / nu (Dean, J. Fluids Eng. 100, 215), i.e.
   tau_w = 0.0365 rho U^2 Re_m^(-1/4); the two meet at Re_m = 894.
   Continuous and increasing in |U|, so the fluid energy stays convex.
+- ``yade_natural_log``: the law in the versions of YADE's HydroForceEngine
+  read here (the code of Maurin et al. 2015): Darcy's tau_w = f rho U^2 / 8
+  with 1 / sqrt(f) = 2 ln(Re sqrt(f)) + 0.32, Re = |U| W / nu (the code
+  cites Graf & Altinakar 1993; its logarithm is the natural one).  f is
+  about a fifth of Dean's at these Reynolds numbers and tau_w lies *below*
+  the laminar value up to Re_m = 8400 (half of it at Re_m = 3000), so it is
+  weaker than any wall: kept to reproduce the reference model, not as a
+  physical law.  The root is exact (Newton on x + 2 ln x = 2 ln Re + 0.32, x =
+  1 / sqrt(f)); below Re = 5, where the reference's fixed-point iteration
+  stops converging and returns f = 0, f is frozen at f(5), so tau_w is
+  continuous and goes to 0 with U.
 
-Both are odd in U.  :func:`wall_shear_stress` returns tau_w and
+All are odd in U.  :func:`wall_shear_stress` returns tau_w and
 d tau_w / dU for the Newton Jacobian.
 """
 
@@ -28,10 +39,46 @@ import numpy as np
 from warpflow.derived import SIDE_WALL_FRICTION_OPTIONS
 from warpflow.fluid.checks import check_choice, check_positive
 
-__all__ = ["DEAN_COEFFICIENT", "wall_shear_stress", "laminar_turbulent_crossover"]
+__all__ = ["DEAN_COEFFICIENT", "YADE_CONSTANT", "YADE_MIN_REYNOLDS", "wall_shear_stress",
+           "laminar_turbulent_crossover", "yade_friction_factor", "yade_wall_stress"]
 
 #: Dean (1978): c_f = 0.073 Re_m^(-1/4), so tau_w = (0.073 / 2) rho U^2 Re_m^(-1/4).
 DEAN_COEFFICIENT = 0.073
+#: YADE's wall law: 1 / sqrt(f) = 2 ln(Re sqrt(f)) + YADE_CONSTANT.
+YADE_CONSTANT = 0.32
+#: Below this Re = |U| W / nu the law's f is frozen (the reference's iteration returns 0 there).
+YADE_MIN_REYNOLDS = 5.0
+#: Newton iterations for x = 1 / sqrt(f): from x0 = 2 ln Re + 0.32 the iterates converge
+#: monotonically (the function is concave), to round-off in 5 for Re in [5, 1e8].
+_YADE_ITERATIONS = 7
+
+
+def yade_friction_factor(reynolds):
+    """Darcy's f and x = 1 / sqrt(f) of the ``yade_natural_log`` law at Re = |U| W / nu (clipped below at 5).
+
+    Solves x + 2 ln x = 2 ln Re + 0.32 by Newton (g concave and increasing:
+    one step from x0 lands left of the root, then the iterates rise to it).
+    """
+    reynolds = np.maximum(np.asarray(reynolds, dtype=np.float64), YADE_MIN_REYNOLDS)
+    target = 2.0 * np.log(reynolds) + YADE_CONSTANT
+    x = target.copy()
+    for _ in range(_YADE_ITERATIONS):
+        x = x - (x + 2.0 * np.log(x) - target) / (1.0 + 2.0 / x)
+    return 1.0 / (x * x), x
+
+
+def yade_wall_stress(velocity, width_over_nu, density):
+    """tau_w [Pa] and d tau_w / dU of the ``yade_natural_log`` law, elementwise (arrays or scalars broadcast).
+
+    tau_w = f rho U |U| / 8; d tau_w / dU = f rho |U| / 8 (2 x / (x + 2)) where
+    Re >= 5 (d ln f / d ln Re = -4 / (x + 2)), f rho |U| / 4 below (f frozen).
+    """
+    speed = np.abs(velocity)
+    reynolds = speed * width_over_nu
+    friction, x = yade_friction_factor(reynolds)
+    scaled = 0.125 * density * friction * speed
+    slope = np.where(reynolds >= YADE_MIN_REYNOLDS, scaled * (2.0 * x / (x + 2.0)), 2.0 * scaled)
+    return scaled * velocity, slope
 
 
 def laminar_turbulent_crossover() -> float:
@@ -44,7 +91,7 @@ def wall_shear_stress(velocity, law: str, width: float, density: float, kinemati
 
     Args:
         velocity: U [m/s], any shape.
-        law: ``"none"``, ``"laminar"`` or ``"smooth"``.
+        law: ``"none"``, ``"laminar"``, ``"smooth"`` or ``"yade_natural_log"``.
         width: channel width W [m].
         density: rho [kg/m^3].
         kinematic_viscosity: nu [m^2/s].
@@ -58,6 +105,8 @@ def wall_shear_stress(velocity, law: str, width: float, density: float, kinemati
     velocity = np.asarray(velocity, dtype=np.float64)
     if law == "none":
         return np.zeros_like(velocity), np.zeros_like(velocity)
+    if law == "yade_natural_log":
+        return yade_wall_stress(velocity, width / kinematic_viscosity, density)
     laminar_slope = 6.0 * density * kinematic_viscosity / width
     laminar = laminar_slope * velocity
     if law == "laminar":

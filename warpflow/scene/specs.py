@@ -373,9 +373,9 @@ class FluidSpec:
             fluid_fraction_in_stress); default false (the paper's eq (11)).
         max_volume_fraction: phi_max of mixing_length = "li_sawamoto" [-], in (0, 1).
         side_wall_friction: the shear of the two side walls (width W) on the
-            fluid: "none" (default), "laminar" (6 rho nu U / W) or "smooth"
-            (the larger of that and Dean's turbulent channel law
-            0.0365 rho U^2 (|U| W / nu)^(-1/4)); warpflow.fluid.walls.
+            fluid: "none" (default), "laminar" (6 rho nu U / W), "smooth" (the
+            larger of that and Dean's 0.0365 rho U^2 (|U| W / nu)^(-1/4)) or
+            "yade_natural_log" (Maurin et al.'s code, below laminar); fluid/walls.py.
         turbulent_fluctuations: "none" (default: each grain sees U(y)) or
             "random_walk" (plus a fluctuation of the size of the local
             u* = sqrt(tau_t / rho), kept for an eddy lifetime; Maurin et al.

@@ -40,15 +40,17 @@ facts or the model's standard physical values):
   the largest static particle pressure (Maurin et al.), k_s = 2/7 k_n;
 - fluid: Li & Sawamoto's mixing length (kappa = 0.41, phi_max = 0.51), the
   viscous stress, the fluid fraction in the stresses, the side-wall friction
-  of smooth glass walls (Dean's turbulent law with the laminar floor), the
-  volume fraction over W = 6.5 mm, the drag of the reference model's code
+  on the fluid with the reference model's code's law
+  (``side_wall_friction = "yade_natural_log"``, below laminar; the physical
+  smooth-wall law ``"smooth"`` freezes the bed, docs/validation-frey2014.md),
+  the volume fraction over W = 6.5 mm, the drag of the reference model's code
   (YADE's HydroForceEngine, which calls it Dallavalle's: C_D = 0.44 + 24.4/Re,
   ``drag_law = "dallavalle_linear"``) with Richardson-Zaki hindrance
   (1 - phi)^-3.1, the steady free-surface driving weight
   (``gravity_model = "steady"``), added mass C_M = 0.5, no drag above the
   free surface, and the grains' turbulent velocity fluctuations (Maurin et
-  al.'s discrete random walk, eddy-turnover lifetime,
-  ``turbulent_fluctuations = "random_walk"``);
+  al.'s discrete random walk with their code's local lifetime 0.33 kappa z / u*,
+  ``turbulent_fluctuations = "random_walk"``, ``fluctuation_lifetime = "local"``);
 - numerics: dt = t_c / 20, the fluid every ~2 ms, dy ~ d/8.
 """
 
@@ -212,9 +214,9 @@ def frey2014_scene(run: int, length_diameters: int = DEFAULT_LENGTH_DIAMETERS, s
     fluid = FluidSpec(
         density=WATER_DENSITY, kinematic_viscosity=VISCOSITY, depth=depth, layer_count=layer_count,
         karman=KARMAN, mixing_length="li_sawamoto", max_volume_fraction=PHI_MAX, viscous_stress=True,
-        fluid_fraction_in_stress=True, channel_width=WIDTH, side_wall_friction="smooth",
+        fluid_fraction_in_stress=True, channel_width=WIDTH, side_wall_friction="yade_natural_log",
         drag_law="dallavalle_linear", hindrance_exponent=RICHARDSON_ZAKI, above_surface="dry", update_interval=interval,
-        turbulent_fluctuations="random_walk",
+        turbulent_fluctuations="random_walk", fluctuation_lifetime="local",
     )
     scene = Scene(
         name=f"frey2014-run{run}",
