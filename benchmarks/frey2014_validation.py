@@ -49,7 +49,11 @@ def _with(base: dict, **section_changes) -> dict:
 VARIANTS = {
     "base": ({}, None, None, "the validation scene (sixth session): the reference code's side-wall law on the fluid "
                              "(yade_natural_log), YADE's drag C_D = 0.44 + 24.4/Re, W = 6.5 mm, phi_max = 0.51, "
-                             "the grains' random walk with YADE's local lifetime"),
+                             "the grains' random walk with YADE's local lifetime and its spanwise component"),
+    "no-spanwise": ({"fluid": {"fluctuation_spanwise": False}}, None, None,
+                    "the random walk's two plane components only (the validation scene of 3e52f9f)"),
+    "no-spanwise-seed1": ({"fluid": {"fluctuation_spanwise": False}}, None, 1,
+                          "the random walk's two plane components only, seed 1"),
     "walls-smooth": ({"fluid": {"side_wall_friction": "smooth"}}, None, None,
                      "the physical smooth-wall law (Dean with the laminar floor), the local lifetime"),
     "walls-smooth-eddy": ({"fluid": {"side_wall_friction": "smooth", "fluctuation_lifetime": "eddy_turnover"}},

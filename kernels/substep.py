@@ -126,6 +126,7 @@ def substep_types(scalar):
         velocity: wp.array(dtype=scalar)
         concentration: wp.array(dtype=scalar)
         fluctuation: wp.array(dtype=vec2)
+        spanwise: wp.array(dtype=scalar)
         first_particle: int
 
     @wp.struct
@@ -171,6 +172,7 @@ def make_step_kernel(
     flat_wall: bool = False,
     batched: bool = False,
     turbulent_fluctuations: bool = False,
+    spanwise_fluctuations: bool = False,
     side_wall_friction: bool = False,
     team: bool = False,
     one_block: bool = False,
@@ -216,6 +218,10 @@ def make_step_kernel(
         turbulent_fluctuations: the drag's slip gains the grain's fluctuation
             ``fluid.fluctuation[i - fluid.first_particle]`` (the random walk of
             ``warpflow.fluid.fluctuations``).
+        spanwise_fluctuations: the slip speed of the drag law also counts the
+            spanwise fluctuation w' = ``fluid.spanwise[i - fluid.first_particle]``
+            (|u_rel| of a 3D slip whose third component the plane does not
+            resolve); the force stays in the plane.
         team: the chunk kernel of a CPU team member instead
             (:func:`warpflow.kernels.team.make_team_chunk_kernel`): the same
             substep, the flags and the collision-event counter updated with
@@ -398,6 +404,9 @@ def make_step_kernel(
                     if wp.static(turbulent_fluctuations):
                         slip = slip + fluid.fluctuation[i - fluid.first_particle]
                     speed = wp.length(slip)
+                    if wp.static(spanwise_fluctuations):
+                        spanwise = fluid.spanwise[i - fluid.first_particle]
+                        speed = wp.sqrt(wp.dot(slip, slip) + spanwise * spanwise)
                     factor = c.drag_prefactor * drag_factor(speed, c.drag_coefficient, c.viscosity, scalar(2.0) * c.radius)
                     if wp.static(hindrance):
                         conc = profile_at(fluid.concentration, x_i[1], c.bed_top, c.layer_height, fluid.concentration[0])

@@ -17,7 +17,8 @@ def _scenes():
     dry = preset("dry-chute").replace(domain={"length": 0.03}, output={"forces": True, "collisions": True})
     # the grains' random walk with short (local) lifetimes: several draws inside the test's 2600 substeps
     walk = coupled.replace(fluid={"turbulent_fluctuations": "random_walk", "fluctuation_lifetime": "local"})
-    return {"coupled": coupled, "dry": dry, "walk": walk}
+    spanwise = walk.replace(fluid={"fluctuation_spanwise": True})
+    return {"coupled": coupled, "dry": dry, "walk": walk, "spanwise": spanwise}
 
 
 def _same_run(a, b):
@@ -30,9 +31,13 @@ def _same_run(a, b):
             assert a.fluid.fluctuations.draws > 2 and np.any(a.fluid.fluctuations.values != 0.0)
             np.testing.assert_array_equal(a.fluid.fluctuations.values, b.fluid.fluctuations.values)
             np.testing.assert_array_equal(a.fluid.fluctuations.expires, b.fluid.fluctuations.expires)
+            if a.fluid.fluctuations.spanwise_values is not None:
+                assert np.any(a.fluid.fluctuations.spanwise_values != 0.0)
+                np.testing.assert_array_equal(a.fluid.fluctuations.spanwise_values, b.fluid.fluctuations.spanwise_values)
+                np.testing.assert_array_equal(a.fluid.device_spanwise.numpy(), b.fluid.device_spanwise.numpy())
 
 
-@pytest.mark.parametrize("kind", ["coupled", "dry", "walk"])
+@pytest.mark.parametrize("kind", ["coupled", "dry", "walk", "spanwise"])
 def test_capture_and_apply_continue_bit_identically(kind, device):
     scene = _scenes()[kind].replace(numerics={"device": device})
     straight = Simulation(scene)

@@ -73,6 +73,8 @@ def capture(sim) -> tuple[dict[str, np.ndarray], dict]:
             arrays.update(walk_arrays)
             attrs.update(walk_attrs)
             arrays["fluid_device_fluctuation"] = fluid.device_fluctuation.numpy().copy()
+            if fluid.device_spanwise is not None:
+                arrays["fluid_device_spanwise"] = fluid.device_spanwise.numpy().copy()
         last = fluid.last
         attrs["fluid_has_last"] = last is not None
         if last is not None:
@@ -152,6 +154,8 @@ def apply(sim, arrays: dict[str, np.ndarray], attrs: dict) -> None:
                                  "asks for them: resume with the scene the checkpoint was written with")
             fluid.fluctuations.restore(arrays, attrs)
             fluid.device_fluctuation.assign(arrays["fluid_device_fluctuation"])
+            if fluid.device_spanwise is not None:
+                fluid.device_spanwise.assign(arrays["fluid_device_spanwise"])
         fluid.last = None
         if attrs["fluid_has_last"]:
             from warpflow.coupling import FluidProfile

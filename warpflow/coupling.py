@@ -127,11 +127,13 @@ class FluidCoupler:
                 if array.shape != (model.layer_count,) or array.dtype != model.scalar or array.device != model.device:
                     raise ValueError(f"FluidCoupler.arrays: ({model.layer_count},) {model.scalar.__name__} on "
                                      f"{model.device} each, got {array.shape} {array.dtype.__name__} on {array.device}")
-            self.device_fluctuation = None
+            self.device_fluctuation = self.device_spanwise = None
             if self.fluctuations is not None:
                 self.device_fluctuation = wp.zeros(max(model.mobile_count, 1), dtype=model.vec2)
+                if self.fluctuations.spanwise_values is not None:
+                    self.device_spanwise = wp.zeros(max(model.mobile_count, 1), dtype=model.scalar)
         self.struct = fluid_struct(model, self.device_velocity, self.device_concentration, self.device_fluctuation,
-                                   first_particle)
+                                   first_particle, self.device_spanwise)
 
     def update(self, state, time: float) -> FluidProfile:
         """Average ``state``, solve, upload U and C; returns the new profile (eqs 9-14).
@@ -199,6 +201,8 @@ class FluidCoupler:
         if self.last is not None and self.fluctuations.update(int(round(time / model.dt)), time, y, self.last.U,
                                                               self.last.C):
             self.device_fluctuation.assign(self.fluctuations.values.astype(model.np_scalar))
+            if self.device_spanwise is not None:
+                self.device_spanwise.assign(self.fluctuations.spanwise_values.astype(model.np_scalar))
         return self.fluctuations.effective_velocities(u, v)
 
     def problem(self, pending: "PendingUpdate", synchronize: bool = True) -> tuple:
@@ -260,7 +264,7 @@ class FluidCoupler:
         self.device_velocity.assign(self.velocity.astype(self.model.np_scalar))
 
 
-def fluid_struct(model, velocity=None, concentration=None, fluctuation=None, first_particle: int = 0):
+def fluid_struct(model, velocity=None, concentration=None, fluctuation=None, first_particle: int = 0, spanwise=None):
     """The kernel's ``Fluid`` struct; one-element placeholders for what a scene does not have (never read)."""
     import warp as wp
 
@@ -270,9 +274,12 @@ def fluid_struct(model, velocity=None, concentration=None, fluctuation=None, fir
             concentration = wp.zeros(1, dtype=model.scalar)
         if fluctuation is None:
             fluctuation = wp.zeros(1, dtype=model.vec2)
+        if spanwise is None:
+            spanwise = wp.zeros(1, dtype=model.scalar)
     fluid = model.types["Fluid"]()
     fluid.velocity = velocity
     fluid.concentration = concentration
     fluid.fluctuation = fluctuation
+    fluid.spanwise = spanwise
     fluid.first_particle = int(first_particle)
     return fluid

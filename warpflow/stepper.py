@@ -303,6 +303,8 @@ class Stepper:
             side_wall_friction=scene.contact.side_wall_friction > 0.0,
             batched=scenes is not None,
             turbulent_fluctuations=bool(fl and fl.turbulent_fluctuations != "none" and fl.drag_law != "none"),
+            spanwise_fluctuations=bool(fl and fl.turbulent_fluctuations != "none" and fl.drag_law != "none"
+                                       and fl.fluctuation_spanwise),
         )
         self.kernel = make_step_kernel(**self._kernel_options, team=size > 1, one_block=self.one_block)
         self._solo_kernel = None  # a team's one-thread kernel, built at the first probe (the same bits)

@@ -86,12 +86,12 @@ def test_one_averaging_launch_and_one_upload_for_all_scenes(device, monkeypatch)
         np.testing.assert_array_equal(run.fluid.device_concentration.numpy(), run.fluid.last.C.astype(ens.model.np_scalar))
 
 
-@pytest.mark.parametrize("precision", ["float64", "float32"])
-def test_an_empty_scene_the_random_walk_and_float32_are_their_single_runs(device, precision):
-    """The batched averaging with an empty scene (no grains), the random walk (each scene's draws its own), in
-    either precision (the float32 grains are read by the kernel as they are, the single run averages their
-    float64 copies)."""
-    walk = {"turbulent_fluctuations": "random_walk", "fluctuation_lifetime": "local"}
+@pytest.mark.parametrize("precision, spanwise", [("float64", True), ("float32", False)])
+def test_an_empty_scene_the_random_walk_and_float32_are_their_single_runs(device, precision, spanwise):
+    """The batched averaging with an empty scene (no grains), the random walk (each scene's draws its own; in
+    float64 with the spanwise w'), in either precision (the float32 grains are read by the kernel as they are,
+    the single run averages their float64 copies)."""
+    walk = {"turbulent_fluctuations": "random_walk", "fluctuation_lifetime": "local", "fluctuation_spanwise": spanwise}
     a, b, c = (s.replace(numerics={"precision": precision}, fluid=walk) for s in three_scenes(device))
     b = b.replace(particles={"placement": "given", "positions": []})
     scenes = [a, b, c]
@@ -113,6 +113,9 @@ def test_an_empty_scene_the_random_walk_and_float32_are_their_single_runs(device
         assert mine.counters["fluid_solves"] == sim.counters["fluid_solves"]
     assert ens[2].fluid.fluctuations.draws == sim.fluid.fluctuations.draws > 1
     np.testing.assert_array_equal(ens[2].fluid.fluctuations.values, sim.fluid.fluctuations.values)
+    if spanwise:
+        assert np.any(sim.fluid.fluctuations.spanwise_values != 0.0)
+        np.testing.assert_array_equal(ens[2].fluid.fluctuations.spanwise_values, sim.fluid.fluctuations.spanwise_values)
 
 
 def test_the_batched_update_equals_the_per_scene_update(device):

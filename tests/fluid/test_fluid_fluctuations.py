@@ -11,7 +11,11 @@
   grain (capped at 10 s, floored at the viscous sublayer);
 - determinism: one draw per (seed, substep), independent of the device;
 - the kernel's drag with the fluctuation equals the numpy reference with the
-  slip (U + u' - u, v' - v), 1e-12 relative (tests/kernels for the plain drag).
+  slip (U + u' - u, v' - v), 1e-12 relative (tests/kernels for the plain drag);
+- the spanwise component w': <w'^2> = u*^2, uncorrelated with u' and v', the
+  (u', v') stream unchanged by it; the kernel's drag with the slip speed
+  sqrt(|slip|^2 + w'^2) against the numpy reference of the same speed, and
+  the solve's effective velocities give that speed.
 Resume with fluctuations: tests/test_checkpoint.py ("walk").
 """
 
@@ -60,6 +64,46 @@ def test_draws_have_the_stated_moments(correlated):
     assert abs(np.mean(u * u) - var_u) < 6 * se_uu
     assert abs(np.mean(u * v) - cov) < 6 * se_uv
     assert abs(np.mean(u)) < 6 * math.sqrt(var_u / N) and abs(np.mean(v)) < 6 * math.sqrt(ustar2 / N)
+
+
+def test_spanwise_draws_have_the_stated_moments_and_leave_the_plane_stream_alone():
+    friction = np.full(N, 0.05)
+    plane = draw_fluctuations(np.random.default_rng(3), friction, True)
+    values, w = draw_fluctuations(np.random.default_rng(3), friction, True, spanwise=True)
+    np.testing.assert_array_equal(values, plane)  # drawn after the other two: the same (u', v')
+    ustar2 = 0.05**2
+    se = math.sqrt(2.0 / N) * ustar2
+    assert abs(np.mean(w * w) - ustar2) < 6 * se
+    assert abs(np.mean(w)) < 6 * math.sqrt(ustar2 / N)
+    # uncorrelated with u' (variance 2 u*^2) and v' (u*^2): standard errors sqrt(var_a var_w / N)
+    assert abs(np.mean(w * values[:, 0])) < 6 * math.sqrt(2.0 * ustar2 * ustar2 / N)
+    assert abs(np.mean(w * values[:, 1])) < 6 * math.sqrt(ustar2 * ustar2 / N)
+
+
+def test_spanwise_walk_keeps_w_with_u_and_v_and_the_solve_sees_its_speed():
+    params = _params()
+    plain = TurbulentFluctuations(params, 3, seed=4, lifetime="local")
+    walk = TurbulentFluctuations(params, 3, seed=4, lifetime="local", spanwise=True)
+    c = np.zeros(params.layer_count)
+    u = np.linspace(0.2, 0.6, params.layer_count)
+    y = params.bed_y + np.array([0.2, 0.5, 0.8]) * params.depth
+    for w in (plain, walk):
+        w.update(7, 0.0, y, u, c)
+    np.testing.assert_array_equal(walk.values, plain.values)
+    np.testing.assert_array_equal(walk.expires, plain.expires)
+    assert np.all(walk.spanwise_values != 0.0) and plain.spanwise_values is None
+    grain_u, grain_v = np.array([0.1, 0.2, 0.3]), np.array([0.01, -0.02, 0.0])
+    eff_u, eff_v = walk.effective_velocities(grain_u, grain_v)
+    np.testing.assert_array_equal(eff_u, grain_u - walk.values[:, 0])
+    np.testing.assert_allclose(eff_v**2, (grain_v - walk.values[:, 1]) ** 2 + walk.spanwise_values**2, rtol=1e-14)
+    np.testing.assert_array_equal(np.sign(eff_v), np.sign(grain_v - walk.values[:, 1]))
+    arrays, attrs = walk.state()
+    again = TurbulentFluctuations(params, 3, seed=4, lifetime="local", spanwise=True)
+    again.restore(arrays, attrs)
+    np.testing.assert_array_equal(again.spanwise_values, walk.spanwise_values)
+    arrays.pop("fluctuation_spanwise")
+    with pytest.raises(ValueError, match="no spanwise fluctuations"):
+        again.restore(arrays, attrs)
 
 
 def test_friction_velocity_in_clear_water_is_the_shear_velocity_of_the_depth():
@@ -151,17 +195,23 @@ def test_scene_refuses_bad_fluctuation_fields():
         FluidSpec(fluctuation_lifetime="forever")
     with pytest.raises(ValueError, match="fluid.fluctuation_bed_concentration"):
         FluidSpec(fluctuation_bed_concentration=1.5)
+    with pytest.raises(ValueError, match="fluid.fluctuation_spanwise = 1: must be true or false"):
+        FluidSpec(fluctuation_spanwise=1)
 
 
-def test_kernel_drag_with_fluctuations_matches_the_numpy_reference(device):
-    """The substep's slip is (U + u' - u, v' - v): particle_drag of the velocities (u - u', v - v'), 1e-12 relative."""
+@pytest.mark.parametrize("spanwise", [False, True])
+def test_kernel_drag_with_fluctuations_matches_the_numpy_reference(device, spanwise):
+    """The substep's slip is (U + u' - u, v' - v): particle_drag of the velocities (u - u', v - v'), 1e-12 relative;
+    with w' the drag's speed is sqrt(|slip|^2 + w'^2): particle_drag's force at that speed is its force at the
+    plane speed times g(speed_3) / g(speed_2) (C_D |w| of the law, kernels/drag.py), computed here from it."""
     rng = np.random.default_rng(11)
     length = 0.1
     xs = np.arange(0.6 * D, length - 0.6 * D, 1.5 * D)
     pos = np.array([(x, y) for x in xs for y in np.arange(2e-3, 0.018, 2.9e-3)])
     pos = pos + rng.uniform(-0.1, 0.1, pos.shape) * D
     vel = rng.normal(0.0, 0.2, pos.shape)
-    fluid = FluidSpec(depth=0.02, drag_law="dallavalle", turbulent_fluctuations="random_walk")
+    fluid = FluidSpec(depth=0.02, drag_law="dallavalle", turbulent_fluctuations="random_walk",
+                      fluctuation_spanwise=spanwise)
     scene = drag_scene(pos, vel, fluid, device)
     sim = Simulation(scene)
     walk = sim.fluid.fluctuations
@@ -169,9 +219,24 @@ def test_kernel_drag_with_fluctuations_matches_the_numpy_reference(device):
     walk.values = rng.normal(0.0, 0.05, (len(pos), 2))
     walk.expires[:] = np.inf  # keep these for the test
     sim.fluid.device_fluctuation.assign(walk.values)
+    if spanwise:
+        walk.spanwise_values = rng.normal(0.0, 0.05, len(pos))
+        sim.fluid.device_spanwise.assign(walk.spanwise_values)
     sim.run(steps=1)  # the first fluid solve (with the fluctuations), then one substep with drag
     u_eff, v_eff = vel[:, 0] - walk.values[:, 0], vel[:, 1] - walk.values[:, 1]
     expected_x, expected_y = particle_drag(pos[:, 1], u_eff, v_eff, sim.fluid.last.U, sim.fluid.last.C, fluid_params(scene))
+    if spanwise:  # Dallavalle: g(s) = (0.63 sqrt(s) + 4.8 sqrt(nu / d))^2, the force g(s) slip
+        nu = scene.fluid.kinematic_viscosity
+        slip_x = np.interp(pos[:, 1], fluid_params(scene).grid.cell_centres(), sim.fluid.last.U) - u_eff
+        plane = np.hypot(slip_x, v_eff)
+        solid = np.hypot(plane, walk.spanwise_values)
+
+        def g(speed):
+            return (0.63 * np.sqrt(speed) + 4.8 * math.sqrt(nu / D)) ** 2
+
+        ratio = g(solid) / g(plane)
+        assert np.max(ratio) > 1.05  # w' matters here
+        expected_x, expected_y = expected_x * ratio, expected_y * ratio
     plain_x, _ = particle_drag(pos[:, 1], vel[:, 0], vel[:, 1], sim.fluid.last.U, sim.fluid.last.C, fluid_params(scene))
     drag = sim.forces()[:, 2]
     scale = np.max(np.abs(expected_x))

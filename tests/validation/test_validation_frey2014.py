@@ -46,7 +46,7 @@ def test_scene_holds_the_facts(run, surface, layers):
         "li_sawamoto", 0.41, 0.51, True, True)
     assert (f.channel_width, f.side_wall_friction, f.drag_law, f.hindrance_exponent) == (
         6.5e-3, "yade_natural_log", "dallavalle_linear", 3.1)
-    assert (f.turbulent_fluctuations, f.fluctuation_lifetime) == ("random_walk", "local")
+    assert (f.turbulent_fluctuations, f.fluctuation_lifetime, f.fluctuation_spanwise) == ("random_walk", "local", True)
     assert dom.gravity_model == "steady"
     # contact: e = 0.5, mu = 0.4, k_n = 1e4 P d
     scales = scene.contact_scales

@@ -82,6 +82,7 @@ AGREEING_FIELDS: tuple[tuple[str, Callable, str], ...] = (
     ("fluid.hindrance_exponent", _hindrance, "hindrance on or off is " + _COMPILED),
     ("fluid.above_surface", _fluid("above_surface"), _COMPILED),
     ("fluid.turbulent_fluctuations", _fluid("turbulent_fluctuations"), _COMPILED),
+    ("fluid.fluctuation_spanwise", _fluid("fluctuation_spanwise"), _COMPILED),
     ("bed.placement", _flat_wall, "the flat wall is " + _COMPILED),
     ("contact.side_wall_friction_coefficient", _side_walls, "the grains' side-wall friction on or off is " + _COMPILED),
     ("output.forces", lambda s: s.output.forces, _COMPILED),

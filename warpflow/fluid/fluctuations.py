@@ -14,6 +14,12 @@ Frey's 2014 runs; YADE's ``HydroForceEngine.turbulentFluctuation``):
   the mean flow carries), <v'^2> = u*^2 and <u'^2> = 2 u*^2 (the ratio of
   streamwise to wall-normal intensity of open-channel flow, Nezu 1977);
   ``"independent"``: u' = b u*, v' = a u*;
+- ``spanwise`` (``fluid.fluctuation_spanwise``, YADE draws three
+  components): also w' = c u*, c a third independent standard normal drawn
+  after the other two (so the (u', v') stream is that of the run without it).
+  A grain in the plane feels w' only through the slip speed of the drag law,
+  |u_rel| = sqrt((U + u' - u)^2 + (v' - v)^2 + w'^2); the force stays in
+  the plane;
 - where: grains whose centre lies between the bed elevation y_e and the
   free surface; the others get (0, 0).  y_e is the top of the packed bed: the
   centre of the highest layer where C has a local maximum above
@@ -81,14 +87,17 @@ def bed_elevation(params: FluidParams, concentration: np.ndarray, threshold: flo
     return float(params.bed_y)
 
 
-def draw_fluctuations(generator: np.random.Generator, friction: np.ndarray, correlated: bool) -> np.ndarray:
-    """(u', v') of shape (N, 2) for friction velocities u* of shape (N,) [m/s]."""
+def draw_fluctuations(generator: np.random.Generator, friction: np.ndarray, correlated: bool,
+                      spanwise: bool = False):
+    """(u', v') of shape (N, 2) for friction velocities u* of shape (N,) [m/s]; with ``spanwise`` also w' (N,)."""
     normals = generator.standard_normal((friction.size, 2))
     a, b = normals[:, 0], normals[:, 1]
     out = np.empty((friction.size, 2))
     out[:, 1] = a * friction
     out[:, 0] = (b - a) * friction if correlated else b * friction
-    return out
+    if not spanwise:
+        return out
+    return out, generator.standard_normal(friction.size) * friction
 
 
 class TurbulentFluctuations:
@@ -101,15 +110,17 @@ class TurbulentFluctuations:
         lifetime: ``"eddy_turnover"`` or ``"local"``.
         correlation: ``"correlated"`` or ``"independent"``.
         bed_concentration: the threshold of :func:`bed_elevation`.
+        spanwise: also draw w'.
 
     Attributes:
         values: (N, 2) fluctuations [m/s] the grains feel now.
+        spanwise_values: (N,) w' [m/s] with ``spanwise``, else None.
         expires: (N,) time [s] at which each grain draws next.
         draws: how many draws have been made (diagnostics).
     """
 
     def __init__(self, params: FluidParams, count: int, seed: int, lifetime: str = "eddy_turnover",
-                 correlation: str = "correlated", bed_concentration: float = 0.5):
+                 correlation: str = "correlated", bed_concentration: float = 0.5, spanwise: bool = False):
         self.params = params
         self.count = int(count)
         self.seed = int(seed)
@@ -117,6 +128,7 @@ class TurbulentFluctuations:
         self.correlated = correlation == "correlated"
         self.bed_concentration = float(bed_concentration)
         self.values = np.zeros((self.count, 2))
+        self.spanwise_values = np.zeros(self.count) if spanwise else None
         self.expires = np.zeros(self.count)
         self.draws = 0
 
@@ -127,7 +139,7 @@ class TurbulentFluctuations:
         if spec is None or getattr(spec, "turbulent_fluctuations", "none") == "none":
             return None
         return cls(params, count, scene.numerics.seed, spec.fluctuation_lifetime, spec.fluctuation_correlation,
-                   spec.fluctuation_bed_concentration)
+                   spec.fluctuation_bed_concentration, spec.fluctuation_spanwise)
 
     def update(self, step: int, time: float, y: np.ndarray, velocity, concentration) -> bool:
         """Redraw the grains whose lifetime is over, from the profile (U, C) of the last solve.
@@ -151,7 +163,12 @@ class TurbulentFluctuations:
         friction = friction_velocity(params, stress, y)
         eligible = (y > elevation) & (y < surface) & (friction > 0.0)
         generator = np.random.default_rng((self.seed, STREAM, int(step)))
-        fresh = draw_fluctuations(generator, friction, self.correlated)  # one draw per grain, used or not
+        # one draw per grain, used or not
+        fresh = draw_fluctuations(generator, friction, self.correlated, self.spanwise_values is not None)
+        if self.spanwise_values is not None:
+            fresh, spanwise = fresh
+            spanwise[~eligible] = 0.0
+            self.spanwise_values[due] = spanwise[due]
         fresh[~eligible] = 0.0
         self.values[due] = fresh[due]
         if self.lifetime == "eddy_turnover":
@@ -174,14 +191,23 @@ class TurbulentFluctuations:
         return True
 
     def effective_velocities(self, u: np.ndarray, v: np.ndarray):
-        """(u - u', v - v'): the grain velocities whose slip against U is the slip the grains feel."""
-        return u - self.values[:, 0], v - self.values[:, 1]
+        """(u - u', v - v'): the grain velocities whose slip against U is the slip the grains feel.
+
+        With ``spanwise`` the second is sign(v - v') sqrt((v - v')^2 + w'^2): the fluid's solve sees the
+        normal velocity only in the slip speed, which then counts w' as the kernel does.
+        """
+        normal = v - self.values[:, 1]
+        if self.spanwise_values is not None:
+            normal = np.copysign(np.hypot(normal, self.spanwise_values), normal)
+        return u - self.values[:, 0], normal
 
     # ---------------------------------------------------------------- checkpoints
     def state(self) -> tuple[dict, dict]:
         """(arrays, attrs) for a checkpoint."""
-        return ({"fluctuation_values": self.values.copy(), "fluctuation_expires": self.expires.copy()},
-                {"fluctuation_draws": int(self.draws)})
+        arrays = {"fluctuation_values": self.values.copy(), "fluctuation_expires": self.expires.copy()}
+        if self.spanwise_values is not None:
+            arrays["fluctuation_spanwise"] = self.spanwise_values.copy()
+        return arrays, {"fluctuation_draws": int(self.draws)}
 
     def restore(self, arrays: dict, attrs: dict) -> None:
         """Take the state of :meth:`state`."""
@@ -189,6 +215,11 @@ class TurbulentFluctuations:
         if values.shape != (self.count, 2):
             raise ValueError(f"fluctuation_values: shape {values.shape}, expected {(self.count, 2)}")
         self.values = values.copy()
+        if self.spanwise_values is not None:
+            if "fluctuation_spanwise" not in arrays:
+                raise ValueError("checkpoint has no spanwise fluctuations, but the scene's fluid.fluctuation_spanwise "
+                                 "asks for them: resume with the scene the checkpoint was written with")
+            self.spanwise_values = np.asarray(arrays["fluctuation_spanwise"], dtype=np.float64).copy()
         self.expires = np.asarray(arrays["fluctuation_expires"], dtype=np.float64).copy()
         self.draws = int(attrs.get("fluctuation_draws", 0))
 

@@ -59,6 +59,12 @@ def choice(name: str, value: Any, allowed: tuple[str, ...]) -> None:
         fail(name, value, "must be one of " + ", ".join(repr(a) for a in allowed))
 
 
+def boolean(name: str, value: Any) -> None:
+    """Refuse anything but true or false."""
+    if not isinstance(value, bool):
+        fail(name, value, "must be true or false")
+
+
 def integer(name: str, value: Any, minimum: int) -> None:
     """Refuse unless an integer (not bool) >= ``minimum``."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:

@@ -25,7 +25,7 @@ from warpflow.derived import (
     MIXING_LENGTH_OPTIONS,
     SIDE_WALL_FRICTION_OPTIONS,
 )
-from warpflow.scene._checks import choice, fail, finite, in_range, integer, non_negative, points, positive
+from warpflow.scene._checks import boolean, choice, fail, finite, in_range, integer, non_negative, points, positive
 
 __all__ = ["ParticleSpec", "ContactSpec", "DomainSpec", "BedSpec", "FluidSpec", "NumericsSpec", "OutputSpec", "BED_PLACEMENTS"]
 
@@ -384,6 +384,8 @@ class FluidSpec:
             each h_w / U_w) or "local" (0.33 kappa z / u* per grain).
         fluctuation_correlation: "correlated" (default: <u'v'> = -u*^2) or
             "independent".
+        fluctuation_spanwise: also draw w' (YADE's third component), felt in
+            the drag's slip speed only; default false.
         fluctuation_bed_concentration: grains below the highest layer whose
             C has a local maximum above this [-] (the packed bed) get none.
     """
@@ -413,6 +415,7 @@ class FluidSpec:
     fluctuation_lifetime: str = "eddy_turnover"
     fluctuation_correlation: str = "correlated"
     fluctuation_bed_concentration: float = 0.5
+    fluctuation_spanwise: bool = False
 
     def __post_init__(self):
         positive("fluid.density", self.density)
@@ -424,8 +427,7 @@ class FluidSpec:
         non_negative("fluid.roughness_height", self.roughness_height)
         choice("fluid.mixing_length", self.mixing_length, MIXING_LENGTH_OPTIONS)
         choice("fluid.bed_mixing_length", self.bed_mixing_length, BED_MIXING_LENGTH_OPTIONS)
-        if not isinstance(self.fluid_fraction_in_stress, bool):
-            fail("fluid.fluid_fraction_in_stress", self.fluid_fraction_in_stress, "must be true or false")
+        boolean("fluid.fluid_fraction_in_stress", self.fluid_fraction_in_stress)
         choice("fluid.drag_law", self.drag_law, DRAG_LAWS)
         positive("fluid.drag_coefficient", self.drag_coefficient)
         non_negative("fluid.hindrance_exponent", self.hindrance_exponent)
@@ -435,14 +437,14 @@ class FluidSpec:
             fail("fluid.tolerance", self.tolerance, "must lie in (0, 1) (a relative residual)")
         integer("fluid.max_iterations", self.max_iterations, 1)
         non_negative("fluid.channel_width", self.channel_width)
-        if not isinstance(self.viscous_stress, bool):
-            fail("fluid.viscous_stress", self.viscous_stress, "must be true or false")
+        boolean("fluid.viscous_stress", self.viscous_stress)
         if not 0.0 < finite("fluid.max_volume_fraction", self.max_volume_fraction) < 1.0:
             fail("fluid.max_volume_fraction", self.max_volume_fraction, "must lie in (0, 1) (phi_max of Li & Sawamoto)")
         choice("fluid.side_wall_friction", self.side_wall_friction, SIDE_WALL_FRICTION_OPTIONS)
         choice("fluid.turbulent_fluctuations", self.turbulent_fluctuations, FLUCTUATION_OPTIONS)
         choice("fluid.fluctuation_lifetime", self.fluctuation_lifetime, FLUCTUATION_LIFETIME_OPTIONS)
         choice("fluid.fluctuation_correlation", self.fluctuation_correlation, FLUCTUATION_CORRELATION_OPTIONS)
+        boolean("fluid.fluctuation_spanwise", self.fluctuation_spanwise)
         if not 0.0 < finite("fluid.fluctuation_bed_concentration", self.fluctuation_bed_concentration) < 1.0:
             fail("fluid.fluctuation_bed_concentration", self.fluctuation_bed_concentration,
                  "must lie in (0, 1) (a volume fraction)")

@@ -49,8 +49,10 @@ facts or the model's standard physical values):
   (1 - phi)^-3.1, the steady free-surface driving weight
   (``gravity_model = "steady"``), added mass C_M = 0.5, no drag above the
   free surface, and the grains' turbulent velocity fluctuations (Maurin et
-  al.'s discrete random walk with their code's local lifetime 0.33 kappa z / u*,
-  ``turbulent_fluctuations = "random_walk"``, ``fluctuation_lifetime = "local"``);
+  al.'s discrete random walk with their code's local lifetime 0.33 kappa z / u*
+  and its three components, the spanwise one felt in the drag's slip speed,
+  ``turbulent_fluctuations = "random_walk"``, ``fluctuation_lifetime = "local"``,
+  ``fluctuation_spanwise = true``);
 - numerics: dt = t_c / 20, the fluid every ~2 ms, dy ~ d/8.
 """
 
@@ -216,7 +218,7 @@ def frey2014_scene(run: int, length_diameters: int = DEFAULT_LENGTH_DIAMETERS, s
         karman=KARMAN, mixing_length="li_sawamoto", max_volume_fraction=PHI_MAX, viscous_stress=True,
         fluid_fraction_in_stress=True, channel_width=WIDTH, side_wall_friction="yade_natural_log",
         drag_law="dallavalle_linear", hindrance_exponent=RICHARDSON_ZAKI, above_surface="dry", update_interval=interval,
-        turbulent_fluctuations="random_walk", fluctuation_lifetime="local",
+        turbulent_fluctuations="random_walk", fluctuation_lifetime="local", fluctuation_spanwise=True,
     )
     scene = Scene(
         name=f"frey2014-run{run}",
