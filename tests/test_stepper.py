@@ -139,7 +139,11 @@ def test_one_block_chunks_match_a_launch_per_substep_on_cuda(scene, monkeypatch)
     launches, sim = _team_run(base, 1, 4000, "cuda:0")
     assert not sim.stepper.one_block
     _assert_same(block, launches)
-    assert block["rebuilds"] > 3 and block["contacts"]
+    assert block["rebuilds"] > 3
+    if scene.startswith("wet"):  # the lattice still falls through the fluid after 4000 substeps: drag, no contacts
+        assert np.any(block["fluid"] != 0.0) and np.abs(block["velocities"]).max() > 0.0
+    else:
+        assert block["contacts"]
 
 
 @pytest.mark.cpu_only(TEAM)
