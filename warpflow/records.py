@@ -200,8 +200,8 @@ class Records:
             return np.zeros(0, dtype=COLLISION_DTYPE)
         if count > self.event_capacity:
             raise RuntimeError("take_events after an overflow: grow_events and replay the chunk first")
-        ints = self.event_ints.numpy()[:count]
-        values = self.event_values.numpy()[:count].astype(np.float64)
+        ints = self.event_ints[:count].numpy()  # the chunk's rows only, not the whole buffer
+        values = self.event_values[:count].numpy().astype(np.float64)
         self.event_count.zero_()
         events = np.zeros(count, dtype=COLLISION_DTYPE)
         events["step"], events["i"], events["j"], events["kind"] = ints[:, 0], ints[:, 1], ints[:, 2], ints[:, 3]

@@ -91,6 +91,13 @@ class IndexLayout:
         local = np.where(mobile, index - self.mobile_offset[s], index - self.bed_offset[s] + self.mobile_counts[s])
         return np.where(wall, WALL_PARTNER, local)
 
+    def to_local_of(self, scenes: np.ndarray, index: np.ndarray) -> np.ndarray:
+        """:meth:`to_local` elementwise, each index in its own scene ``scenes[k]`` (one pass for all scenes)."""
+        index, scenes = np.asarray(index, dtype=np.int64), np.asarray(scenes, dtype=np.int64)
+        local = np.where(index < self.mobile_count, index - self.mobile_offset[scenes],
+                         index - self.bed_offset[scenes] + self.mobile_counts[scenes])
+        return np.where(index == WALL_PARTNER, WALL_PARTNER, local)
+
     def to_global(self, s: int, index: np.ndarray) -> np.ndarray:
         """Inverse of :meth:`to_local`."""
         index = np.asarray(index, dtype=np.int64)

@@ -73,13 +73,12 @@ class EnsembleRecords(Records):
         """The events of the last chunk, one array per scene in the scene's own indices, sorted by (step, i, j)
         (``count``: the event count, already read)."""
         events = self.take_events(dt, count=count)
-        out = []
         if len(events) == 0:
             return [np.zeros(0, dtype=COLLISION_DTYPE) for _ in range(layout.scene_count)]
         scene = layout.scene_of[events["i"]]
-        for s in range(layout.scene_count):
-            mine = events[scene == s].copy()
-            mine["i"] = layout.to_local(s, mine["i"])
-            mine["j"] = layout.to_local(s, mine["j"])
-            out.append(mine)  # the global order restricted to a scene is its local order: still sorted
-        return out
+        events["i"] = layout.to_local_of(scene, events["i"])
+        events["j"] = layout.to_local_of(scene, events["j"])
+        # a stable partition by scene: the global order restricted to a scene is its local order, still sorted
+        order = np.argsort(scene, kind="stable")
+        ends = np.cumsum(np.bincount(scene, minlength=layout.scene_count))
+        return np.split(events[order], ends[:-1])
