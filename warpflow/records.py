@@ -207,8 +207,9 @@ class Records:
         events["step"], events["i"], events["j"], events["kind"] = ints[:, 0], ints[:, 1], ints[:, 2], ints[:, 3]
         events["time"] = events["step"].astype(np.float64) * dt
         events["height"], events["impulse"] = values[:, 0], values[:, 1]
-        events.sort(order=["step", "i", "j"])  # deterministic whatever the thread order
-        return events
+        # deterministic whatever the thread order: (step, i, j) is unique (one contact per pair ends once a step),
+        # so the integer keys' lexsort gives the order of a structured sort on them, faster
+        return events[np.lexsort((events["j"], events["i"], events["step"]))]
 
     def take_force_sums(self) -> np.ndarray:
         """Force sums by source since the last take, (N, 4, 2) [N], then reset."""
