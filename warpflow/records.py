@@ -114,6 +114,10 @@ class Records:
         with wp.ScopedDevice(self.model.device):
             self.event_ints = wp.zeros((capacity, 4), dtype=wp.int64)
             self.event_values = wp.zeros((capacity, 2), dtype=self.model.scalar)
+        # the staged path's host rows of the events (pinned on CUDA): a chunk's rows come back behind one wait
+        pinned = self.model.device.is_cuda
+        self._ints_host = wp.zeros((capacity, 4), dtype=wp.int64, device="cpu", pinned=pinned)
+        self._values_host = wp.zeros((capacity, 2), dtype=self.model.scalar, device="cpu", pinned=pinned)
         self.struct = self._struct()
 
     @property
@@ -200,8 +204,15 @@ class Records:
             return np.zeros(0, dtype=COLLISION_DTYPE)
         if count > self.event_capacity:
             raise RuntimeError("take_events after an overflow: grow_events and replay the chunk first")
-        ints = self.event_ints[:count].numpy()  # the chunk's rows only, not the whole buffer
-        values = self.event_values[:count].numpy().astype(np.float64)
+        if self.staged_reads:  # both arrays' rows into the pinned buffers, one wait
+            import warp as wp
+
+            wp.copy(self._ints_host[:count], self.event_ints[:count])
+            wp.copy(self._values_host[:count], self.event_values[:count])
+            wp.synchronize_device(self.model.device)
+            ints, values = self._ints_host[:count].numpy(), self._values_host[:count].numpy().astype(np.float64)
+        else:  # the chunk's rows only, not the whole buffer
+            ints, values = self.event_ints[:count].numpy(), self.event_values[:count].numpy().astype(np.float64)
         self.event_count.zero_()
         events = np.zeros(count, dtype=COLLISION_DTYPE)
         events["step"], events["i"], events["j"], events["kind"] = ints[:, 0], ints[:, 1], ints[:, 2], ints[:, 3]
