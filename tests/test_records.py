@@ -7,6 +7,7 @@ import math
 import pytest
 from dem_scenes import D, given_scene
 
+from warpflow.records import COLLISION_DTYPE, sort_events
 from warpflow.simulation import Simulation
 
 
@@ -105,3 +106,17 @@ def test_staged_chunk_reads_are_the_two_reads(device):
     assert len(events_a) > 0 and np.array_equal(events_a, events_b)
     np.testing.assert_array_equal(pos_a, pos_b)
     np.testing.assert_array_equal(flags_a, flags_b)
+
+
+def test_sort_events_is_the_structured_sort_ties_included():
+    """sort_events (one lexsort) against numpy's structured sort by (step, i, j), which breaks ties by the other
+    fields in the dtype's order: 2000 events with many ties on (step, i, j)."""
+    rng = np.random.default_rng(8)
+    events = np.zeros(2000, dtype=COLLISION_DTYPE)
+    events["step"], events["i"], events["j"] = rng.integers(0, 3, 2000), rng.integers(0, 5, 2000), rng.integers(0, 5, 2000)
+    events["kind"], events["height"], events["impulse"] = rng.integers(0, 3, 2000), rng.random(2000), rng.random(2000)
+    events["time"] = events["step"] * 1e-6
+    reference = events.copy()
+    reference.sort(order=["step", "i", "j"])
+    assert sort_events(events).tobytes() == reference.tobytes()
+

@@ -14,7 +14,7 @@ import numpy as np
 
 from warpflow.kernels.layout import FORCE_ROW_COUNT, FORCE_ROW_NAMES
 
-__all__ = ["RunStatus", "SimulationError", "FORCE_SOURCES", "COLLISION_DTYPE", "COLLISION_UNITS", "COLLISION_DESCRIPTIONS"]
+__all__ = ["RunStatus", "SimulationError", "FORCE_SOURCES", "COLLISION_DTYPE", "sort_events", "COLLISION_UNITS", "COLLISION_DESCRIPTIONS"]
 
 #: the rows of the per-particle force record, index = row (contacts with
 #: particles, contacts with the bed, drag eq (10), gravity eqs (5)-(6))
@@ -33,6 +33,8 @@ COLLISION_DTYPE = np.dtype(
         ("impulse", np.float64),
     ]
 )
+#: the sort keys of a chunk's events, most significant first: (step, i, j), then the rest in the dtype's order
+_EVENT_SORT_KEYS = ("step", "i", "j") + tuple(f for f in COLLISION_DTYPE.names if f not in ("step", "i", "j"))
 COLLISION_UNITS = {"step": "1", "time": "s", "i": "1", "j": "1", "kind": "1", "height": "m", "impulse": "N s"}
 COLLISION_DESCRIPTIONS = {
     "step": "substep at which the contact was found broken",
@@ -60,6 +62,13 @@ class SimulationError(RuntimeError):
     def __init__(self, message: str, result):
         super().__init__(message)
         self.result = result
+
+
+def sort_events(events: np.ndarray) -> np.ndarray:
+    """Events in a deterministic order whatever the thread order: by (step, i, j), ties (none expected: a pair's
+    contact ends once a step) by the other fields in the dtype's order, as ``sort(order=["step", "i", "j"])``
+    breaks them; one ``lexsort`` of the fields, ~3x faster than that structured sort."""
+    return events[np.lexsort(tuple(events[f] for f in reversed(_EVENT_SORT_KEYS)))]
 
 
 class Records:
@@ -218,9 +227,7 @@ class Records:
         events["step"], events["i"], events["j"], events["kind"] = ints[:, 0], ints[:, 1], ints[:, 2], ints[:, 3]
         events["time"] = events["step"].astype(np.float64) * dt
         events["height"], events["impulse"] = values[:, 0], values[:, 1]
-        # deterministic whatever the thread order: (step, i, j) is unique (one contact per pair ends once a step),
-        # so the integer keys' lexsort gives the order of a structured sort on them, faster
-        return events[np.lexsort((events["j"], events["i"], events["step"]))]
+        return sort_events(events)
 
     def take_force_sums(self) -> np.ndarray:
         """Force sums by source since the last take, (N, 4, 2) [N], then reset."""
