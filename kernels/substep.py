@@ -403,10 +403,11 @@ def make_step_kernel(
                     slip = vec2(fluid_u - v_i[0], -v_i[1])
                     if wp.static(turbulent_fluctuations):
                         slip = slip + fluid.fluctuation[i - fluid.first_particle]
-                    speed = wp.length(slip)
                     if wp.static(spanwise_fluctuations):
                         spanwise = fluid.spanwise[i - fluid.first_particle]
                         speed = wp.sqrt(wp.dot(slip, slip) + spanwise * spanwise)
+                    else:
+                        speed = wp.length(slip)
                     factor = c.drag_prefactor * drag_factor(speed, c.drag_coefficient, c.viscosity, scalar(2.0) * c.radius)
                     if wp.static(hindrance):
                         conc = profile_at(fluid.concentration, x_i[1], c.bed_top, c.layer_height, fluid.concentration[0])

@@ -85,14 +85,10 @@ class IndexLayout:
 
     def to_local(self, s: int, index: np.ndarray) -> np.ndarray:
         """Global indices of scene s's particles (or WALL_PARTNER) -> the scene's own indices (mobile, then bed)."""
-        index = np.asarray(index, dtype=np.int64)
-        mobile = index < self.mobile_count
-        wall = index == WALL_PARTNER
-        local = np.where(mobile, index - self.mobile_offset[s], index - self.bed_offset[s] + self.mobile_counts[s])
-        return np.where(wall, WALL_PARTNER, local)
+        return self.to_local_of(s, index)
 
-    def to_local_of(self, scenes: np.ndarray, index: np.ndarray) -> np.ndarray:
-        """:meth:`to_local` elementwise, each index in its own scene ``scenes[k]`` (one pass for all scenes)."""
+    def to_local_of(self, scenes, index: np.ndarray) -> np.ndarray:
+        """:meth:`to_local` elementwise, each index in its own scene ``scenes[k]`` (or all in one scene)."""
         index, scenes = np.asarray(index, dtype=np.int64), np.asarray(scenes, dtype=np.int64)
         local = np.where(index < self.mobile_count, index - self.mobile_offset[scenes],
                          index - self.bed_offset[scenes] + self.mobile_counts[scenes])

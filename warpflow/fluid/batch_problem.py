@@ -232,8 +232,8 @@ class BatchProblem:
         self.viscous_faces = _where_index(S["viscous"][self.face_scene])
         wall = S["wall"][self.lay_scene]
         self.wall_layers = _where_index(wall > 0)
-        self.smooth_layers = _where_index(wall == 2)
-        self.yade_layers = _where_index(wall == 3)
+        # the layers of each wall law: (their indices, their positions among the wall layers) or None
+        self.smooth_layers, self.yade_layers = (self._among_walls(_where_index(wall == code)) for code in (2, 3))
         if P is None:
             return
         self.part = P
@@ -375,6 +375,12 @@ class BatchProblem:
             off[dry] = 0.0
         return reaction, (diagonal, off)
 
+    def _among_walls(self, layers):
+        """``(layers, their positions in wall_layers)`` of a subset of the wall layers, or None."""
+        if layers is None:
+            return None
+        return layers, (np.searchsorted(self.wall_layers, layers) if isinstance(self.wall_layers, np.ndarray) else layers)
+
     def wall_sink(self, velocity: np.ndarray):
         """FluidProblem.wall_sink on the layers of the scenes with side walls: ``(index, W, dW/dU)`` or ``None``."""
         index = self.wall_layers
@@ -385,23 +391,18 @@ class BatchProblem:
         slope = L["lam_slope"][index]
         tau = slope * u
         derivative = slope.copy()
-        smooth = self.smooth_layers
-        if smooth is not None:
-            if isinstance(index, np.ndarray):  # positions of the smooth layers among the wall layers
-                smooth = np.searchsorted(index, smooth)
+        if self.smooth_layers is not None:
+            layers, smooth = self.smooth_layers
             us = u[smooth]
             speed = np.abs(us)
-            turbulent = L["smooth_factor"][index][smooth] * speed**1.75 * np.sign(us)
-            turbulent_slope = L["smooth_slope"][index][smooth] * speed**0.75
+            turbulent = L["smooth_factor"][layers] * speed**1.75 * np.sign(us)
+            turbulent_slope = L["smooth_slope"][layers] * speed**0.75
             laminar = tau[smooth]
             use = np.abs(turbulent) > np.abs(laminar)
             tau[smooth] = np.where(use, turbulent, laminar)
             derivative[smooth] = np.where(use, turbulent_slope, derivative[smooth])
-        yade = self.yade_layers
-        if yade is not None:
-            if isinstance(index, np.ndarray):
-                yade = np.searchsorted(index, yade)
-            layers = index[yade] if isinstance(index, np.ndarray) else yade
+        if self.yade_layers is not None:
+            layers, yade = self.yade_layers
             tau[yade], derivative[yade] = yade_wall_stress(u[yade], L["width_over_nu"][layers], L["density"][layers])
         factor = L["wall_factor"][index]
         return index, factor * tau, factor * derivative
