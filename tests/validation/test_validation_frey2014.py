@@ -207,6 +207,9 @@ def test_validate_parser_arguments():
         parser.parse_args(["validate", "frey2014", "--run", "7"])
     with pytest.raises(SystemExit):
         parser.parse_args(["validate", "frey2014", "--length", "5"])
+    assert args.jobs is None and parser.parse_args(["validate", "frey2014", "--jobs", "2"]).jobs == 2
+    with pytest.raises(SystemExit):
+        parser.parse_args(["validate", "frey2014", "--jobs", "0"])
 
 
 def test_table_marks_the_targets():
@@ -223,3 +226,50 @@ def test_table_marks_the_targets():
     assert "yes" in lines[2] and "NO" not in lines[2]
     assert "(prediction)" in lines[3]
     assert lines[4].count("NO") == 3
+
+
+# ---------------------------------------------------------------------------
+# runs in parallel (--jobs): the same numbers as one after another; a run that stops is named
+# ---------------------------------------------------------------------------
+
+
+class _Quiet:
+    def write(self, text):
+        pass
+
+    def flush(self):
+        pass
+
+
+def test_parallel_runs_give_the_numbers_of_sequential_runs(tmp_path):
+    """Each case in its own process (jobs = 2) gives the same numbers, bit for bit, as the cases one after another
+    in this process: a case shares nothing with another; the results come back in the order of ``runs``."""
+    kwargs = dict(runs=(20, 6), duration=0.2, length=20, minimum_start=0.1, stream=_Quiet())
+    one = validate_frey2014(out=tmp_path / "one", jobs=1, **kwargs)
+    two = validate_frey2014(out=tmp_path / "two", jobs=2, **kwargs)
+    assert [r.run for r in two] == [20, 6]
+    for a, b in zip(one, two):
+        assert (a.qs_star, a.qs_star_err, a.phi, a.u_p, a.phi_err) == (b.qs_star, b.qs_star_err, b.phi, b.u_p, b.phi_err)
+    assert (tmp_path / "one" / "validation.csv").read_text() == (tmp_path / "two" / "validation.csv").read_text()
+    assert json.loads((tmp_path / "two" / "summary.json").read_text())["settings"]["jobs"] == 2
+
+
+def test_a_parallel_run_that_stops_is_named():
+    """A worker's unstable run (dt at 0.95 of the single-contact limit in a 7-layer pile) is raised in the
+    parent as a SimulationError naming the run and carrying the stop's message."""
+    from warpflow.records import SimulationError
+
+    limit = frey2014.frey2014_scene(6, 20).contact_scales.stability_limit
+    with pytest.raises(SimulationError, match=r"frey2014 run (6|20): .*unstable at step"):
+        validate_frey2014(runs=(6, 20), duration=0.2, length=20, out="unused", jobs=2, stream=_Quiet(),
+                          assignments=[f"numerics.time_step={0.95 * limit!r}"])
+
+
+def test_default_jobs_and_refusal():
+    from warpflow.validation.report import default_jobs
+
+    assert default_jobs((6,), None) == 1
+    assert default_jobs((6, 14, 20), "cuda:0") == 1
+    assert 1 <= default_jobs((6, 14, 20), "cpu") <= 3
+    with pytest.raises(ValueError, match="jobs = 0: must be an integer >= 1"):
+        validate_frey2014(runs=(6,), jobs=0, out="unused")

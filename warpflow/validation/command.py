@@ -1,4 +1,4 @@
-"""``warpflow validate frey2014 [--run 6|14|20 ...] [--duration S] [--device D] [--out DIR] [--set F=V ...]``.
+"""``warpflow validate frey2014 [--run 6|14|20 ...] [--duration S] [--device D] [--out DIR] [--jobs N] [--set F=V ...]``.
 
 :func:`add_validate_parser` adds the subcommand to the ``warpflow`` parser;
 :func:`validate_command` runs it (:func:`warpflow.validation.report.validate_frey2014`).
@@ -66,7 +66,10 @@ def add_validate_parser(sub, seconds, device, epilog: str, global_flags) -> None
     validate.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                           help="change a field of every run's scene (repeatable; the value a TOML literal), "
                                "validated as in a scene file: e.g. fluid.side_wall_friction='\"smooth\"'")
-    validate.add_argument("--no-progress", action="store_true", help="no progress bar")
+    validate.add_argument("--jobs", type=_jobs, default=None, metavar="N",
+                          help="runs at once, each in its own process (default: one per CPU core on the CPU, "
+                               "one on a GPU); the numbers do not depend on it")
+    validate.add_argument("--no-progress", action="store_true", help="no progress bar (runs in parallel have none)")
     global_flags(validate, defaults=False)
     validate.set_defaults(func=validate_command)
 
@@ -74,6 +77,7 @@ def add_validate_parser(sub, seconds, device, epilog: str, global_flags) -> None
 #: argparse types of --length and --seed
 _length = whole_number(20, "an integer number of grain diameters")
 _seed = whole_number(0, "an integer")
+_jobs = whole_number(1, "an integer number of runs at once")
 
 
 def validate_command(args) -> int:
@@ -97,5 +101,6 @@ def validate_command(args) -> int:
         raise ValueError(f"--duration {args.duration!r}: must be a finite number of seconds > 0")
     quiet = getattr(args, "quiet", False)
     validate_frey2014(runs=runs, duration=args.duration, device=args.device, out=out, length=args.length,
-                      seed=args.seed, progress=not (args.no_progress or quiet), command=_MARK, assignments=args.set)
+                      seed=args.seed, progress=not (args.no_progress or quiet), command=_MARK, assignments=args.set,
+                      jobs=args.jobs)
     return 0

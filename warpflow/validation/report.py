@@ -28,8 +28,11 @@ from __future__ import annotations
 import csv
 import json
 import math
+import multiprocessing
+import os
 import sys
 import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -39,7 +42,7 @@ from warpflow.validation import frey2014
 from warpflow.validation.pipeline import CaseAverages, averages, run_case
 
 __all__ = ["CaseResult", "TARGETS", "DEFAULT_DURATION", "DEFAULT_SAMPLE_INTERVAL", "DEFAULT_MINIMUM_START",
-           "validate_frey2014", "rms_errors", "write_outputs", "format_table"]
+           "validate_frey2014", "default_jobs", "rms_errors", "write_outputs", "format_table"]
 
 #: Targets of issue 11.
 TARGETS = {"qs_star_relative": 0.20, "rms_u_p": 0.05, "rms_phi": 0.08}
@@ -109,6 +112,64 @@ def _case(run: int, duration: float, length: int, seed: int, device: str | None,
         length_diameters=int(round(scene.domain.length / frey2014.DIAMETER)), particles=scene.generated_particle_count(),
         q_tau_int_samples=avg.q_tau_int, timings={k: float(v) for k, v in done.timings.items()},
     )
+
+
+def _case_in_process(run: int, duration: float, length: int, seed: int, device: str | None, sample_interval: float,
+                     minimum_start: float, scene) -> CaseResult | str:
+    """:func:`_case` in a worker process: its result, or the message of a run that stopped (a SimulationError's
+    partial result holds device arrays and does not travel between processes)."""
+    from warpflow.records import SimulationError
+
+    try:
+        return _case(run, duration, length, seed, device, sample_interval, minimum_start, False, scene=scene)
+    except SimulationError as error:
+        return str(error)
+
+
+def default_jobs(runs, device: str | None) -> int:
+    """Runs at once by default: one per CPU core on the CPU (Warp runs a CPU scene on one thread), one on a GPU."""
+    if device and device.startswith("cuda"):
+        return 1
+    return max(1, min(len(tuple(runs)), os.cpu_count() or 1))
+
+
+def _run_cases(runs, scenes: dict, duration: float, length: int, seed: int, device: str | None,
+               sample_interval: float, minimum_start: float, progress: bool, jobs: int, stream) -> list[CaseResult]:
+    """Each run's :class:`CaseResult`, in the order of ``runs``: one after another (``jobs`` = 1, with progress
+    bars) or ``jobs`` at a time, each in its own process (the same numbers: a case shares nothing with another)."""
+
+    def report(result: CaseResult) -> None:
+        print(f"frey2014 run {result.run}: Qs* = {result.qs_star:.4f} ± {result.qs_star_err:.4f} (averaged "
+              f"{result.averaged_time:.1f} s from t = {result.start_time:.1f} s), wall {result.wall_time:.0f} s",
+              file=stream, flush=True)
+
+    if jobs <= 1 or len(runs) <= 1:
+        results = []
+        for run in runs:
+            results.append(_case(run, duration, length, seed, device, sample_interval, minimum_start, progress,
+                                 scene=scenes[run]))
+            report(results[-1])
+        return results
+    from warpflow.records import SimulationError
+
+    done: dict[int, CaseResult] = {}
+    # spawn, not fork: a forked child would inherit the parent's Warp runtime and CUDA context
+    with ProcessPoolExecutor(max_workers=min(jobs, len(runs)), mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = {pool.submit(_case_in_process, run, duration, length, seed, device, sample_interval, minimum_start,
+                               scenes[run]): run for run in runs}
+        pending = set(futures)
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in finished:
+                run = futures[future]
+                outcome = future.result()  # an exception of the case is raised here, after the pool's shutdown
+                if isinstance(outcome, str):
+                    for other in pending:
+                        other.cancel()
+                    raise SimulationError(f"frey2014 run {run}: {outcome}", None)
+                done[run] = outcome
+                report(outcome)
+    return [done[run] for run in runs]
 
 
 def _number(value) -> str:
@@ -238,7 +299,8 @@ def validate_frey2014(runs=(6, 14, 20), duration: float = DEFAULT_DURATION, devi
                       out: str | Path = "runs/validate-frey2014", length: int = frey2014.DEFAULT_LENGTH_DIAMETERS,
                       seed: int = 0, sample_interval: float = DEFAULT_SAMPLE_INTERVAL,
                       minimum_start: float = DEFAULT_MINIMUM_START, progress: bool = False, stream=None,
-                      command: str = "warpflow validate frey2014", assignments=None) -> list[CaseResult]:
+                      command: str = "warpflow validate frey2014", assignments=None,
+                      jobs: int | None = None) -> list[CaseResult]:
     """Run the validation (see the module docstring) and write its outputs into ``out``.
 
     Args:
@@ -255,6 +317,8 @@ def validate_frey2014(runs=(6, 14, 20), duration: float = DEFAULT_DURATION, devi
         command: recorded in summary.json (``warpflow validate`` recognises its own outputs by it).
         assignments: ``SECTION.FIELD=VALUE`` changes (``--set``), the same for every run's scene,
             validated as in a scene file before any run starts; recorded in summary.json.
+        jobs: runs at once, each in its own process (default :func:`default_jobs`: one per core on the CPU, one
+            on a GPU); the numbers do not depend on it.
 
     Returns:
         The :class:`CaseResult` of each run.
@@ -265,6 +329,9 @@ def validate_frey2014(runs=(6, 14, 20), duration: float = DEFAULT_DURATION, devi
         frey2014.check_run(run)  # refuses an unknown run with its message, before any compute
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise ValueError(f"duration = {duration!r}: must be a finite number of seconds > 0")
+    jobs = default_jobs(runs, device) if jobs is None else jobs
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f"jobs = {jobs!r}: must be an integer >= 1 (runs at once)")
     out = Path(out)
     assignments = list(assignments or ())
     from warpflow.sweep.fields import apply_assignments
@@ -272,18 +339,12 @@ def validate_frey2014(runs=(6, 14, 20), duration: float = DEFAULT_DURATION, devi
     # every run's scene with the changes, validated before any compute
     scenes = {run: apply_assignments(frey2014.frey2014_scene(run, length, seed=seed, device=device or "cpu"), assignments)
               for run in runs}
-    results = []
     started = time.perf_counter()
-    for run in runs:
-        result = _case(run, float(duration), length, seed, device, sample_interval, minimum_start, progress,
-                       scene=scenes[run])
-        results.append(result)
-        print(f"frey2014 run {run}: Qs* = {result.qs_star:.4f} ± {result.qs_star_err:.4f} (averaged "
-              f"{result.averaged_time:.1f} s from t = {result.start_time:.1f} s), wall {result.wall_time:.0f} s",
-              file=stream, flush=True)
+    results = _run_cases(runs, scenes, float(duration), length, seed, device, sample_interval, minimum_start, progress,
+                         jobs, stream)
     settings = {"command": command, "runs": list(runs), "duration": duration, "device": device or "cpu", "length_diameters": length,
                 "seed": seed, "sample_interval": sample_interval, "minimum_start": minimum_start,
-                "set": assignments, "total_wall_time": time.perf_counter() - started}
+                "set": assignments, "jobs": min(jobs, len(runs)), "total_wall_time": time.perf_counter() - started}
     written = write_outputs(results, out, settings)
     if assignments:
         print("scene changes (every run): " + ", ".join(assignments), file=stream)
