@@ -202,7 +202,7 @@ def test_validate_parser_arguments():
 
     add_validate_parser(sub, seconds=float, device=str, epilog="", global_flags=flags)
     args = parser.parse_args(["validate", "frey2014", "--run", "6", "--run", "20", "--duration", "5", "--out", "x"])
-    assert (args.case, args.run, args.duration, args.out, args.length) == ("frey2014", [6, 20], 5.0, "x", 200)
+    assert (args.case, args.run, args.duration, args.out, args.length) == ("frey2014", [6, 20], 5.0, "x", 400)
     with pytest.raises(SystemExit):
         parser.parse_args(["validate", "frey2014", "--run", "7"])
     with pytest.raises(SystemExit):

@@ -97,8 +97,9 @@ DT_FRACTION = 20
 FLUID_INTERVAL = 2.0e-3
 #: dy about d / this
 LAYER_FRACTION = 8
-#: the period L / d of the validation (chosen from the measured statistical errors, docs/validation-frey2014.md)
-DEFAULT_LENGTH_DIAMETERS = 200
+#: the period L / d of the validation: run 6 transports 2-4x more at 400 d than at 200 d, and the three runs at 400 d
+#: fit the 30 min budget two at a time (docs/validation-frey2014.md, "Statistical errors, channel length")
+DEFAULT_LENGTH_DIAMETERS = 400
 
 _DATA = Path(__file__).with_name("data")
 
