@@ -208,6 +208,7 @@ def test_validate_parser_arguments():
     with pytest.raises(SystemExit):
         parser.parse_args(["validate", "frey2014", "--length", "5"])
     assert args.jobs is None and parser.parse_args(["validate", "frey2014", "--jobs", "2"]).jobs == 2
+    assert not args.fresh and parser.parse_args(["validate", "frey2014", "--fresh"]).fresh
     with pytest.raises(SystemExit):
         parser.parse_args(["validate", "frey2014", "--jobs", "0"])
 
@@ -273,3 +274,58 @@ def test_default_jobs_and_refusal():
     assert 1 <= default_jobs((6, 14, 20), "cpu") <= 3
     with pytest.raises(ValueError, match="jobs = 0: must be an integer >= 1"):
         validate_frey2014(runs=(6,), jobs=0, out="unused")
+
+
+# ---------------------------------------------------------------------------
+# an interrupted validation resumes: each run's result is kept as it ends
+# ---------------------------------------------------------------------------
+
+
+def test_an_interrupted_validation_resumes_with_the_runs_it_finished(tmp_path, monkeypatch):
+    """A Ctrl-C during the second run leaves the first run's case file; started again into the same folder the
+    validation loads that run (bit for bit the numbers of a run from scratch) and runs only the other; other
+    settings, or resume=False, run it again."""
+    from warpflow.validation import report
+
+    out = tmp_path / "v"
+    kwargs = dict(duration=0.2, length=20, minimum_start=0.1, stream=_Quiet(), jobs=1)
+    real_case = report._case
+    calls = []
+
+    def interrupted(run, *args, **kw):
+        calls.append(run)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real_case(run, *args, **kw)
+
+    monkeypatch.setattr(report, "_case", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        validate_frey2014(runs=(20, 6), out=out, **kwargs)
+    assert sorted(p.name for p in out.iterdir()) == ["case-run20.json"]
+    assert output_refusal(out) is None  # the folder of a stopped validation may be written again
+
+    def counted(run, *args, **kw):
+        calls.append(run)
+        return real_case(run, *args, **kw)
+
+    monkeypatch.setattr(report, "_case", counted)
+    calls.clear()
+    resumed = validate_frey2014(runs=(20, 6), out=out, **kwargs)
+    assert calls == [6]  # run 20 loaded, not run
+    assert json.loads((out / "summary.json").read_text())["settings"]["loaded"] == [20]
+    scratch = validate_frey2014(runs=(20, 6), out=tmp_path / "scratch", **kwargs)
+    for a, b in zip(resumed, scratch):
+        assert (a.qs_star, a.qs_star_err, a.phi, a.u_p, a.u_p_err) == (b.qs_star, b.qs_star_err, b.phi, b.u_p, b.u_p_err)
+    calls.clear()
+    validate_frey2014(runs=(20,), out=out, **{**kwargs, "duration": 0.25})  # other settings: run again
+    validate_frey2014(runs=(6,), out=out, resume=False, **kwargs)  # asked to: run again
+    assert calls == [20, 6]
+
+
+def test_case_files_of_others_are_not_ours(tmp_path):
+    from warpflow.validation.command import CASE_NAMES
+    from warpflow.validation.report import CASE_FILE
+
+    assert CASE_NAMES == tuple(CASE_FILE.format(run=run) for run in sorted(frey2014.RUNS))
+    (tmp_path / "case-run6.json").write_text(json.dumps({"command": "something else"}))
+    assert "was not written by warpflow validate" in output_refusal(tmp_path)

@@ -4,7 +4,9 @@
 :func:`validate_command` runs it (:func:`warpflow.validation.report.validate_frey2014`).
 ``--out`` is refused when it is a file, or a folder that holds anything but
 the outputs of an earlier ``warpflow validate`` (those are replaced): nothing
-warpflow did not write is ever replaced.
+warpflow did not write is ever replaced.  The runs an earlier validation into
+the same folder finished with the same scene and settings are loaded, not run
+again (``--fresh`` runs them): an interrupted validation resumes.
 """
 
 from __future__ import annotations
@@ -15,11 +17,22 @@ from pathlib import Path
 
 from warpflow.argtypes import whole_number
 
-__all__ = ["add_validate_parser", "validate_command", "OUTPUT_NAMES", "output_refusal"]
+__all__ = ["add_validate_parser", "validate_command", "OUTPUT_NAMES", "CASE_NAMES", "output_refusal"]
 
 #: the files ``warpflow validate frey2014`` writes into --out
 OUTPUT_NAMES = ("validation.csv", "qs_star.csv", "summary.json", "frey2014_profiles.png", "frey2014_qs_star.png")
+#: the per-run results it keeps there as each run ends (what a validation started again loads)
+CASE_NAMES = tuple(f"case-run{run}.json" for run in (6, 14, 20))
 _MARK = "warpflow validate frey2014"
+
+
+def _written_by_validate(path: Path, case: bool) -> bool:
+    try:
+        data = json.loads(path.read_text())
+    except (ValueError, OSError):
+        return False
+    command = data.get("command") if case else data.get("settings", {}).get("command")
+    return command == _MARK
 
 
 def output_refusal(out: Path) -> str | None:
@@ -31,18 +44,14 @@ def output_refusal(out: Path) -> str | None:
     entries = {p.name for p in out.iterdir()}
     if not entries:
         return None
-    foreign = sorted(entries - set(OUTPUT_NAMES))
-    summary = out / "summary.json"
-    ours = False
-    if summary.is_file():
-        try:
-            ours = json.loads(summary.read_text()).get("settings", {}).get("command") == _MARK
-        except (ValueError, OSError):
-            ours = False
+    foreign = sorted(entries - set(OUTPUT_NAMES) - set(CASE_NAMES))
+    # ours: its summary, or (a validation stopped before its end) one of its per-run results, says so
+    ours = (out / "summary.json").is_file() and _written_by_validate(out / "summary.json", case=False)
+    ours = ours or any(_written_by_validate(out / name, case=True) for name in CASE_NAMES if (out / name).is_file())
     if foreign or not ours:
         what = f"holds {foreign[0]!r}" if foreign else "was not written by warpflow validate"
         return (f"--out {out}: a folder that {what}; warpflow replaces only the outputs of an earlier "
-                f"'warpflow validate' ({', '.join(OUTPUT_NAMES)}); choose another --out")
+                f"'warpflow validate' ({', '.join(OUTPUT_NAMES + CASE_NAMES)}); choose another --out")
     return None
 
 
@@ -69,6 +78,9 @@ def add_validate_parser(sub, seconds, device, epilog: str, global_flags) -> None
     validate.add_argument("--jobs", type=_jobs, default=None, metavar="N",
                           help="runs at once, each in its own process (default: one per CPU core on the CPU, "
                                "one on a GPU); the numbers do not depend on it")
+    validate.add_argument("--fresh", action="store_true",
+                          help="run every run again, even one that an earlier validation into --out finished with "
+                               "the same scene and settings (by default such a run is loaded, not run)")
     validate.add_argument("--no-progress", action="store_true", help="no progress bar (runs in parallel have none)")
     global_flags(validate, defaults=False)
     validate.set_defaults(func=validate_command)
@@ -102,5 +114,5 @@ def validate_command(args) -> int:
     quiet = getattr(args, "quiet", False)
     validate_frey2014(runs=runs, duration=args.duration, device=args.device, out=out, length=args.length,
                       seed=args.seed, progress=not (args.no_progress or quiet), command=_MARK, assignments=args.set,
-                      jobs=args.jobs)
+                      jobs=args.jobs, resume=not args.fresh)
     return 0

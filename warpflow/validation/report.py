@@ -16,6 +16,10 @@ with the measurement:
 - ``frey2014_profiles.png`` (phi(z) and u_p(z) per run, simulation with its
   error band against the measurement), ``frey2014_qs_star.png``;
 - ``summary.json``: every number of the table, the settings and the timings;
+- ``case-run<r>.json``: each run's full result, written as the run ends, with
+  its scene and averaging settings: a validation interrupted and started again
+  into the same folder loads the runs already done (the same numbers, bit for
+  bit) and runs the others; a run with other settings is run again;
 - a table on ``stream``: Qs* simulated and measured, the RMS differences of
   u_p and phi over the measured points, the targets, the wall time.
 
@@ -42,7 +46,7 @@ from warpflow.validation import frey2014
 from warpflow.validation.pipeline import CaseAverages, averages, run_case
 
 __all__ = ["CaseResult", "TARGETS", "DEFAULT_DURATION", "DEFAULT_SAMPLE_INTERVAL", "DEFAULT_MINIMUM_START",
-           "validate_frey2014", "default_jobs", "rms_errors", "write_outputs", "format_table"]
+           "validate_frey2014", "default_jobs", "CASE_FILE", "case_key", "save_case", "load_case", "rms_errors", "write_outputs", "format_table"]
 
 #: Targets of issue 11.
 TARGETS = {"qs_star_relative": 0.20, "rms_u_p": 0.05, "rms_phi": 0.08}
@@ -126,6 +130,41 @@ def _case_in_process(run: int, duration: float, length: int, seed: int, device: 
         return str(error)
 
 
+#: the file of one finished run in the output folder (kept as it finishes: an interrupted validation resumes)
+CASE_FILE = "case-run{run}.json"
+
+
+def case_key(scene, duration: float, sample_interval: float, minimum_start: float) -> dict:
+    """What decides a case's numbers: its scene (TOML, ``numerics.device`` included) and the averaging settings."""
+    return {"scene_toml": scene.to_toml(), "duration": float(duration), "sample_interval": float(sample_interval),
+            "minimum_start": float(minimum_start)}
+
+
+def save_case(out: Path, result: CaseResult, key: dict, command: str) -> Path:
+    """Write a finished case's result beside the outputs (floats as repr: they load back bit for bit)."""
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / CASE_FILE.format(run=result.run)
+    partial = path.with_name(path.name + ".partial")
+    partial.write_text(json.dumps({"command": command, "key": key, "result": asdict(result)}, default=float))
+    partial.replace(path)  # whole or absent, never half written
+    return path
+
+
+def load_case(out: Path, run: int, key: dict, command: str) -> CaseResult | None:
+    """The result of ``run`` saved in ``out`` by an earlier call with the same ``key``, or None."""
+    path = out / CASE_FILE.format(run=run)
+    try:
+        saved = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(saved, dict) or saved.get("command") != command or saved.get("key") != key:
+        return None
+    try:
+        return CaseResult(**saved["result"])
+    except (KeyError, TypeError):
+        return None
+
+
 def default_jobs(runs, device: str | None) -> int:
     """Runs at once by default: one per CPU core on the CPU (Warp runs a CPU scene on one thread), one on a GPU."""
     if device and device.startswith("cuda"):
@@ -134,11 +173,15 @@ def default_jobs(runs, device: str | None) -> int:
 
 
 def _run_cases(runs, scenes: dict, duration: float, length: int, seed: int, device: str | None,
-               sample_interval: float, minimum_start: float, progress: bool, jobs: int, stream) -> list[CaseResult]:
+               sample_interval: float, minimum_start: float, progress: bool, jobs: int, stream,
+               finished=None) -> list[CaseResult]:
     """Each run's :class:`CaseResult`, in the order of ``runs``: one after another (``jobs`` = 1, with progress
-    bars) or ``jobs`` at a time, each in its own process (the same numbers: a case shares nothing with another)."""
+    bars) or ``jobs`` at a time, each in its own process (the same numbers: a case shares nothing with another).
+    ``finished(result)`` is called as each case ends (before the next is awaited)."""
 
     def report(result: CaseResult) -> None:
+        if finished is not None:
+            finished(result)
         print(f"frey2014 run {result.run}: Qs* = {result.qs_star:.4f} ± {result.qs_star_err:.4f} (averaged "
               f"{result.averaged_time:.1f} s from t = {result.start_time:.1f} s), wall {result.wall_time:.0f} s",
               file=stream, flush=True)
@@ -159,8 +202,8 @@ def _run_cases(runs, scenes: dict, duration: float, length: int, seed: int, devi
                                scenes[run]): run for run in runs}
         pending = set(futures)
         while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for future in finished:
+            completed, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in completed:
                 run = futures[future]
                 outcome = future.result()  # an exception of the case is raised here, after the pool's shutdown
                 if isinstance(outcome, str):
@@ -300,7 +343,7 @@ def validate_frey2014(runs=(6, 14, 20), duration: float = DEFAULT_DURATION, devi
                       seed: int = 0, sample_interval: float = DEFAULT_SAMPLE_INTERVAL,
                       minimum_start: float = DEFAULT_MINIMUM_START, progress: bool = False, stream=None,
                       command: str = "warpflow validate frey2014", assignments=None,
-                      jobs: int | None = None) -> list[CaseResult]:
+                      jobs: int | None = None, resume: bool = True) -> list[CaseResult]:
     """Run the validation (see the module docstring) and write its outputs into ``out``.
 
     Args:
@@ -319,6 +362,9 @@ def validate_frey2014(runs=(6, 14, 20), duration: float = DEFAULT_DURATION, devi
             validated as in a scene file before any run starts; recorded in summary.json.
         jobs: runs at once, each in its own process (default :func:`default_jobs`: one per core on the CPU, one
             on a GPU); the numbers do not depend on it.
+        resume: load a run that an earlier call finished into ``out`` with the same scene and settings
+            (its ``case-run<r>.json``, written as each run ends) instead of running it again; False runs
+            every run (and replaces those files).
 
     Returns:
         The :class:`CaseResult` of each run.
@@ -340,15 +386,29 @@ def validate_frey2014(runs=(6, 14, 20), duration: float = DEFAULT_DURATION, devi
     scenes = {run: apply_assignments(frey2014.frey2014_scene(run, length, seed=seed, device=device or "cpu"), assignments)
               for run in runs}
     started = time.perf_counter()
-    results = _run_cases(runs, scenes, float(duration), length, seed, device, sample_interval, minimum_start, progress,
-                         jobs, stream)
+    keys = {run: case_key(scenes[run], duration, sample_interval, minimum_start) for run in runs}
+    loaded = {}
+    for run in runs:
+        result = load_case(out, run, keys[run], command) if resume else None
+        if result is not None:
+            loaded[run] = result
+            print(f"frey2014 run {run}: done before with the same scene and settings, loaded from "
+                  f"{out / CASE_FILE.format(run=run)} (Qs* = {result.qs_star:.4f}; delete the file to run it again)",
+                  file=stream, flush=True)
+    todo = [run for run in runs if run not in loaded]
+    fresh = _run_cases(todo, scenes, float(duration), length, seed, device, sample_interval, minimum_start, progress,
+                       jobs, stream, finished=lambda r: save_case(out, r, keys[r.run], command))
+    fresh = dict(zip(todo, fresh))
+    results = [loaded[run] if run in loaded else fresh[run] for run in runs]
     settings = {"command": command, "runs": list(runs), "duration": duration, "device": device or "cpu", "length_diameters": length,
                 "seed": seed, "sample_interval": sample_interval, "minimum_start": minimum_start,
-                "set": assignments, "jobs": min(jobs, len(runs)), "total_wall_time": time.perf_counter() - started}
+                "set": assignments, "jobs": min(jobs, max(len(todo), 1)), "loaded": sorted(loaded),
+                "total_wall_time": time.perf_counter() - started}
     written = write_outputs(results, out, settings)
     if assignments:
         print("scene changes (every run): " + ", ".join(assignments), file=stream)
     print(format_table(results), file=stream)
-    print(f"total wall time {settings['total_wall_time']:.0f} s; wrote " + ", ".join(str(p) for p in written),
+    print(f"total wall time {settings['total_wall_time']:.0f} s"
+          + (f" (runs {', '.join(map(str, sorted(loaded)))} loaded)" if loaded else "") + "; wrote " + ", ".join(str(p) for p in written),
           file=stream, flush=True)
     return results
