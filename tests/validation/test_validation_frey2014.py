@@ -261,7 +261,7 @@ def test_a_parallel_run_that_stops_is_named():
     from warpflow.records import SimulationError
 
     limit = frey2014.frey2014_scene(6, 20).contact_scales.stability_limit
-    with pytest.raises(SimulationError, match=r"frey2014 run (6|20): .*unstable at step"):
+    with pytest.raises(SimulationError, match=r"frey2014 run (6|20) seed 0: .*unstable at step"):
         validate_frey2014(runs=(6, 20), duration=0.2, length=20, out="unused", jobs=2, stream=_Quiet(),
                           assignments=[f"numerics.time_step={0.95 * limit!r}"])
 
@@ -301,7 +301,7 @@ def test_an_interrupted_validation_resumes_with_the_runs_it_finished(tmp_path, m
     monkeypatch.setattr(report, "_case", interrupted)
     with pytest.raises(KeyboardInterrupt):
         validate_frey2014(runs=(20, 6), out=out, **kwargs)
-    assert sorted(p.name for p in out.iterdir()) == ["case-run20.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["case-run20-seed0.json"]
     assert output_refusal(out) is None  # the folder of a stopped validation may be written again
 
     def counted(run, *args, **kw):
@@ -312,7 +312,7 @@ def test_an_interrupted_validation_resumes_with_the_runs_it_finished(tmp_path, m
     calls.clear()
     resumed = validate_frey2014(runs=(20, 6), out=out, **kwargs)
     assert calls == [6]  # run 20 loaded, not run
-    assert json.loads((out / "summary.json").read_text())["settings"]["loaded"] == [20]
+    assert json.loads((out / "summary.json").read_text())["settings"]["loaded"] == [[20, 0]]
     scratch = validate_frey2014(runs=(20, 6), out=tmp_path / "scratch", **kwargs)
     for a, b in zip(resumed, scratch):
         assert (a.qs_star, a.qs_star_err, a.phi, a.u_p, a.u_p_err) == (b.qs_star, b.qs_star_err, b.phi, b.u_p, b.u_p_err)
@@ -323,9 +323,66 @@ def test_an_interrupted_validation_resumes_with_the_runs_it_finished(tmp_path, m
 
 
 def test_case_files_of_others_are_not_ours(tmp_path):
-    from warpflow.validation.command import CASE_NAMES
-    from warpflow.validation.report import CASE_FILE
+    from warpflow.validation.cases import CASE_FILE
+    from warpflow.validation.command import CASE_NAME
 
-    assert CASE_NAMES == tuple(CASE_FILE.format(run=run) for run in sorted(frey2014.RUNS))
-    (tmp_path / "case-run6.json").write_text(json.dumps({"command": "something else"}))
+    assert all(CASE_NAME.fullmatch(CASE_FILE.format(run=run, seed=seed)) for run in frey2014.RUNS for seed in (0, 17))
+    assert not CASE_NAME.fullmatch("case-run7-seed0.json")
+    (tmp_path / "case-run6-seed0.json").write_text(json.dumps({"command": "something else"}))
     assert "was not written by warpflow validate" in output_refusal(tmp_path)
+
+
+# ---------------------------------------------------------------------------
+# realisations: every run with several seeds, combined
+# ---------------------------------------------------------------------------
+
+
+def _synthetic(run, seed, qs, phi, u_p, u_err):
+    from warpflow.validation.cases import CaseResult
+
+    n = len(phi)
+    return CaseResult(run=run, z_over_d=list(range(n)), phi=list(phi), phi_err=[0.01] * n, u_p=list(u_p), u_p_err=list(u_err),
+                      qs_star=qs, qs_star_err=0.001, qs_star_profile=qs, qs_star_measured=None, rms_u_p=None, rms_phi=None,
+                      rms_points=0, start_time=2.0 + seed, averaged_time=10.0, simulated_time=12.0, wall_time=100.0,
+                      length_diameters=20, particles=150, q_tau_int_samples=3.0, timings={"dem": 1.0}, seed=seed)
+
+
+def test_realisations_combine_as_numpy_says():
+    """The mean over realisations and its standard error between them against numpy's nanmean and nanstd (ddof 1)
+    over sqrt(count); a height that only one realisation reached keeps that one's own error."""
+    from warpflow.validation.cases import combine_realisations
+
+    nan = math.nan
+    cases = [_synthetic(14, 0, 0.10, [0.5, 0.4, 0.1], [0.001, 0.05, nan], [1e-4, 1e-3, nan]),
+             _synthetic(14, 1, 0.13, [0.52, 0.38, 0.0], [0.002, 0.07, nan], [1e-4, 1e-3, nan]),
+             _synthetic(14, 2, 0.16, [0.49, 0.41, 0.05], [0.004, 0.06, 0.3], [1e-4, 1e-3, 0.02])]
+    combined = combine_realisations(cases)
+    u = np.array([c.u_p for c in cases])
+    counts = np.isfinite(u).sum(axis=0)
+    assert combined.realisations == 3 and combined.seed == 0 and combined.qs_star_realisations == [0.10, 0.13, 0.16]
+    assert combined.qs_star == pytest.approx(0.13, rel=1e-12)
+    assert combined.qs_star_err == pytest.approx(np.std([0.10, 0.13, 0.16], ddof=1) / math.sqrt(3), rel=1e-12)
+    assert combined.phi == pytest.approx(np.mean([c.phi for c in cases], axis=0).tolist(), rel=1e-12)
+    np.testing.assert_allclose(combined.u_p, np.nanmean(u, axis=0), rtol=1e-12)
+    np.testing.assert_allclose(combined.u_p_err[:2], np.nanstd(u[:, :2], axis=0, ddof=1) / np.sqrt(counts[:2]), rtol=1e-12)
+    assert combined.u_p_err[2] == 0.02  # one realisation there: its own error
+    assert combined.wall_time == 300.0 and combined.start_time == 4.0 and combined.timings == {"dem": 3.0}
+    assert combine_realisations(cases[:1]) is cases[0]
+    with pytest.raises(ValueError, match="runs \\[6, 14\\]"):
+        combine_realisations([cases[0], _synthetic(6, 1, 0.1, [0.5], [0.1], [0.01])])
+
+
+def test_validation_with_two_realisations_reports_their_mean(tmp_path):
+    """--realisations 2: both seeds run (their case files kept), the run's row is their mean with the error between
+    them; each one's result is in summary.json, and each equals a validation of that seed alone."""
+    kwargs = dict(runs=(20,), duration=0.2, length=20, minimum_start=0.1, stream=_Quiet(), jobs=1)
+    (both,) = validate_frey2014(out=tmp_path / "two", realisations=2, **kwargs)
+    assert sorted(p.name for p in (tmp_path / "two").glob("case-*")) == ["case-run20-seed0.json", "case-run20-seed1.json"]
+    (one,) = validate_frey2014(out=tmp_path / "s1", seed=1, **kwargs)
+    summary = json.loads((tmp_path / "two" / "summary.json").read_text())
+    each = summary["settings"]["each_realisation"]
+    assert [e["seed"] for e in each] == [0, 1] and each[1]["qs_star"] == one.qs_star and each[1]["u_p"] == one.u_p
+    assert both.realisations == 2 and both.qs_star == pytest.approx(0.5 * (each[0]["qs_star"] + one.qs_star), rel=1e-12)
+    assert both.qs_star_err == pytest.approx(abs(each[0]["qs_star"] - one.qs_star) / 2, rel=1e-9)
+    with pytest.raises(ValueError, match="realisations = 0"):
+        validate_frey2014(out=tmp_path / "x", realisations=0, **kwargs)

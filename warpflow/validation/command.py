@@ -13,16 +13,17 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 from warpflow.argtypes import whole_number
 
-__all__ = ["add_validate_parser", "validate_command", "OUTPUT_NAMES", "CASE_NAMES", "output_refusal"]
+__all__ = ["add_validate_parser", "validate_command", "OUTPUT_NAMES", "CASE_NAME", "output_refusal"]
 
 #: the files ``warpflow validate frey2014`` writes into --out
 OUTPUT_NAMES = ("validation.csv", "qs_star.csv", "summary.json", "frey2014_profiles.png", "frey2014_qs_star.png")
-#: the per-run results it keeps there as each run ends (what a validation started again loads)
-CASE_NAMES = tuple(f"case-run{run}.json" for run in (6, 14, 20))
+#: the per-case results it keeps there as each case ends (what a validation started again loads)
+CASE_NAME = re.compile(r"case-run(6|14|20)-seed[0-9]+\.json")
 _MARK = "warpflow validate frey2014"
 
 
@@ -44,14 +45,15 @@ def output_refusal(out: Path) -> str | None:
     entries = {p.name for p in out.iterdir()}
     if not entries:
         return None
-    foreign = sorted(entries - set(OUTPUT_NAMES) - set(CASE_NAMES))
-    # ours: its summary, or (a validation stopped before its end) one of its per-run results, says so
+    cases = {name for name in entries if CASE_NAME.fullmatch(name)}
+    foreign = sorted(entries - set(OUTPUT_NAMES) - cases)
+    # ours: its summary, or (a validation stopped before its end) one of its per-case results, says so
     ours = (out / "summary.json").is_file() and _written_by_validate(out / "summary.json", case=False)
-    ours = ours or any(_written_by_validate(out / name, case=True) for name in CASE_NAMES if (out / name).is_file())
+    ours = ours or any(_written_by_validate(out / name, case=True) for name in sorted(cases) if (out / name).is_file())
     if foreign or not ours:
         what = f"holds {foreign[0]!r}" if foreign else "was not written by warpflow validate"
         return (f"--out {out}: a folder that {what}; warpflow replaces only the outputs of an earlier "
-                f"'warpflow validate' ({', '.join(OUTPUT_NAMES + CASE_NAMES)}); choose another --out")
+                f"'warpflow validate' ({', '.join(OUTPUT_NAMES)}, case-run<r>-seed<s>.json); choose another --out")
     return None
 
 
@@ -72,6 +74,9 @@ def add_validate_parser(sub, seconds, device, epilog: str, global_flags) -> None
     validate.add_argument("--length", type=_length, default=DEFAULT_LENGTH_DIAMETERS, metavar="L_OVER_D",
                           help=f"periodic length in grain diameters (default {DEFAULT_LENGTH_DIAMETERS})")
     validate.add_argument("--seed", type=_seed, default=0, help="seed of the bed and of the initial lattice (default 0)")
+    validate.add_argument("--realisations", type=_realisations, default=1, metavar="R",
+                          help="realisations of every run, seeds SEED ... SEED + R - 1, reported as their mean with "
+                               "the standard error between them (default 1: the error within the run)")
     validate.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                           help="change a field of every run's scene (repeatable; the value a TOML literal), "
                                "validated as in a scene file: e.g. fluid.side_wall_friction='\"smooth\"'")
@@ -90,6 +95,7 @@ def add_validate_parser(sub, seconds, device, epilog: str, global_flags) -> None
 _length = whole_number(20, "an integer number of grain diameters")
 _seed = whole_number(0, "an integer")
 _jobs = whole_number(1, "an integer number of runs at once")
+_realisations = whole_number(1, "an integer number of seeds per run")
 
 
 def validate_command(args) -> int:
@@ -114,5 +120,5 @@ def validate_command(args) -> int:
     quiet = getattr(args, "quiet", False)
     validate_frey2014(runs=runs, duration=args.duration, device=args.device, out=out, length=args.length,
                       seed=args.seed, progress=not (args.no_progress or quiet), command=_MARK, assignments=args.set,
-                      jobs=args.jobs, resume=not args.fresh)
+                      jobs=args.jobs, resume=not args.fresh, realisations=args.realisations)
     return 0

@@ -16,10 +16,14 @@ with the measurement:
 - ``frey2014_profiles.png`` (phi(z) and u_p(z) per run, simulation with its
   error band against the measurement), ``frey2014_qs_star.png``;
 - ``summary.json``: every number of the table, the settings and the timings;
-- ``case-run<r>.json``: each run's full result, written as the run ends, with
-  its scene and averaging settings: a validation interrupted and started again
-  into the same folder loads the runs already done (the same numbers, bit for
-  bit) and runs the others; a run with other settings is run again;
+- ``case-run<r>-seed<s>.json``: each case's full result (a run in one
+  realisation), written as the case ends, with its scene and averaging
+  settings (:mod:`warpflow.validation.cases`): a validation interrupted and
+  started again into the same folder loads the cases already done (the same
+  numbers, bit for bit) and runs the others; a case with other settings is
+  run again;
+- with ``realisations`` R > 1 every run is run with R seeds and reported as
+  their mean, with the standard error between realisations;
 - a table on ``stream``: Qs* simulated and measured, the RMS differences of
   u_p and phi over the measured points, the targets, the wall time.
 
@@ -37,16 +41,17 @@ import os
 import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
 from warpflow.validation import frey2014
+from warpflow.validation.cases import CASE_FILE, CaseResult, case_key, combine_realisations, load_case, rms_errors, save_case
 from warpflow.validation.pipeline import CaseAverages, averages, run_case
 
 __all__ = ["CaseResult", "TARGETS", "DEFAULT_DURATION", "DEFAULT_SAMPLE_INTERVAL", "DEFAULT_MINIMUM_START",
-           "validate_frey2014", "default_jobs", "CASE_FILE", "case_key", "save_case", "load_case", "rms_errors", "write_outputs", "format_table"]
+           "validate_frey2014", "default_jobs", "rms_errors", "write_outputs", "format_table"]
 
 #: Targets of issue 11.
 TARGETS = {"qs_star_relative": 0.20, "rms_u_p": 0.05, "rms_phi": 0.08}
@@ -56,42 +61,6 @@ DEFAULT_DURATION = 20.0
 DEFAULT_SAMPLE_INTERVAL = 0.01
 #: the average starts no earlier than this [s] (the lattice falls and settles first)
 DEFAULT_MINIMUM_START = 2.0
-
-
-@dataclass(frozen=True)
-class CaseResult:
-    """One validated run: the averages at the reported heights, Qs*, errors against the measurement, timings."""
-
-    run: int
-    z_over_d: list
-    phi: list
-    phi_err: list
-    u_p: list
-    u_p_err: list
-    qs_star: float
-    qs_star_err: float
-    qs_star_profile: float
-    qs_star_measured: float | None
-    rms_u_p: float | None
-    rms_phi: float | None
-    rms_points: int
-    start_time: float
-    averaged_time: float
-    simulated_time: float
-    wall_time: float
-    length_diameters: int
-    particles: int
-    q_tau_int_samples: float
-    timings: dict
-
-
-def rms_errors(measured: frey2014.MeasuredProfile, phi: np.ndarray, u_p: np.ndarray) -> tuple[float, float, int]:
-    """RMS differences of u_p [m/s] and phi over the measured points (u_p over the points where the simulation has
-    grains; phi over all), and the count of u_p points."""
-    phi_rms = float(np.sqrt(np.mean((np.asarray(phi) - measured.phi) ** 2)))
-    valid = np.isfinite(u_p)
-    u_rms = float(np.sqrt(np.mean((np.asarray(u_p)[valid] - measured.u_p[valid]) ** 2))) if valid.any() else math.nan
-    return u_rms, phi_rms, int(valid.sum())
 
 
 def _case(run: int, duration: float, length: int, seed: int, device: str | None, sample_interval: float,
@@ -114,7 +83,7 @@ def _case(run: int, duration: float, length: int, seed: int, device: str | None,
         rms_u_p=rms_u, rms_phi=rms_phi, rms_points=points, start_time=avg.start_time,
         averaged_time=avg.averaged_time, simulated_time=done.simulated_time, wall_time=done.wall_time,
         length_diameters=int(round(scene.domain.length / frey2014.DIAMETER)), particles=scene.generated_particle_count(),
-        q_tau_int_samples=avg.q_tau_int, timings={k: float(v) for k, v in done.timings.items()},
+        q_tau_int_samples=avg.q_tau_int, timings={k: float(v) for k, v in done.timings.items()}, seed=int(seed),
     )
 
 
@@ -130,89 +99,53 @@ def _case_in_process(run: int, duration: float, length: int, seed: int, device: 
         return str(error)
 
 
-#: the file of one finished run in the output folder (kept as it finishes: an interrupted validation resumes)
-CASE_FILE = "case-run{run}.json"
-
-
-def case_key(scene, duration: float, sample_interval: float, minimum_start: float) -> dict:
-    """What decides a case's numbers: its scene (TOML, ``numerics.device`` included) and the averaging settings."""
-    return {"scene_toml": scene.to_toml(), "duration": float(duration), "sample_interval": float(sample_interval),
-            "minimum_start": float(minimum_start)}
-
-
-def save_case(out: Path, result: CaseResult, key: dict, command: str) -> Path:
-    """Write a finished case's result beside the outputs (floats as repr: they load back bit for bit)."""
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / CASE_FILE.format(run=result.run)
-    partial = path.with_name(path.name + ".partial")
-    partial.write_text(json.dumps({"command": command, "key": key, "result": asdict(result)}, default=float))
-    partial.replace(path)  # whole or absent, never half written
-    return path
-
-
-def load_case(out: Path, run: int, key: dict, command: str) -> CaseResult | None:
-    """The result of ``run`` saved in ``out`` by an earlier call with the same ``key``, or None."""
-    path = out / CASE_FILE.format(run=run)
-    try:
-        saved = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-    if not isinstance(saved, dict) or saved.get("command") != command or saved.get("key") != key:
-        return None
-    try:
-        return CaseResult(**saved["result"])
-    except (KeyError, TypeError):
-        return None
-
-
-def default_jobs(runs, device: str | None) -> int:
-    """Runs at once by default: one per CPU core on the CPU (Warp runs a CPU scene on one thread), one on a GPU."""
+def default_jobs(cases, device: str | None) -> int:
+    """Cases at once by default: one per CPU core on the CPU (Warp runs a CPU scene on one thread), one on a GPU."""
     if device and device.startswith("cuda"):
         return 1
-    return max(1, min(len(tuple(runs)), os.cpu_count() or 1))
+    return max(1, min(len(tuple(cases)), os.cpu_count() or 1))
 
 
-def _run_cases(runs, scenes: dict, duration: float, length: int, seed: int, device: str | None,
-               sample_interval: float, minimum_start: float, progress: bool, jobs: int, stream,
-               finished=None) -> list[CaseResult]:
-    """Each run's :class:`CaseResult`, in the order of ``runs``: one after another (``jobs`` = 1, with progress
-    bars) or ``jobs`` at a time, each in its own process (the same numbers: a case shares nothing with another).
-    ``finished(result)`` is called as each case ends (before the next is awaited)."""
+def _run_cases(cases, scenes: dict, duration: float, length: int, device: str | None, sample_interval: float,
+               minimum_start: float, progress: bool, jobs: int, stream, finished=None) -> list[CaseResult]:
+    """The :class:`CaseResult` of each (run, seed) of ``cases``, in their order: one after another (``jobs`` = 1,
+    with progress bars) or ``jobs`` at a time, each in its own process (the same numbers: a case shares nothing with
+    another).  ``finished(result)`` is called as each case ends (before the next is awaited)."""
 
     def report(result: CaseResult) -> None:
         if finished is not None:
             finished(result)
-        print(f"frey2014 run {result.run}: Qs* = {result.qs_star:.4f} ± {result.qs_star_err:.4f} (averaged "
-              f"{result.averaged_time:.1f} s from t = {result.start_time:.1f} s), wall {result.wall_time:.0f} s",
+        print(f"frey2014 run {result.run} seed {result.seed}: Qs* = {result.qs_star:.4f} ± {result.qs_star_err:.4f} "
+              f"(averaged {result.averaged_time:.1f} s from t = {result.start_time:.1f} s), wall {result.wall_time:.0f} s",
               file=stream, flush=True)
 
-    if jobs <= 1 or len(runs) <= 1:
+    if jobs <= 1 or len(cases) <= 1:
         results = []
-        for run in runs:
+        for run, seed in cases:
             results.append(_case(run, duration, length, seed, device, sample_interval, minimum_start, progress,
-                                 scene=scenes[run]))
+                                 scene=scenes[run, seed]))
             report(results[-1])
         return results
     from warpflow.records import SimulationError
 
-    done: dict[int, CaseResult] = {}
+    done: dict[tuple, CaseResult] = {}
     # spawn, not fork: a forked child would inherit the parent's Warp runtime and CUDA context
-    with ProcessPoolExecutor(max_workers=min(jobs, len(runs)), mp_context=multiprocessing.get_context("spawn")) as pool:
+    with ProcessPoolExecutor(max_workers=min(jobs, len(cases)), mp_context=multiprocessing.get_context("spawn")) as pool:
         futures = {pool.submit(_case_in_process, run, duration, length, seed, device, sample_interval, minimum_start,
-                               scenes[run]): run for run in runs}
+                               scenes[run, seed]): (run, seed) for run, seed in cases}
         pending = set(futures)
         while pending:
             completed, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in completed:
-                run = futures[future]
+                run, seed = futures[future]
                 outcome = future.result()  # an exception of the case is raised here, after the pool's shutdown
                 if isinstance(outcome, str):
                     for other in pending:
                         other.cancel()
-                    raise SimulationError(f"frey2014 run {run}: {outcome}", None)
-                done[run] = outcome
+                    raise SimulationError(f"frey2014 run {run} seed {seed}: {outcome}", None)
+                done[run, seed] = outcome
                 report(outcome)
-    return [done[run] for run in runs]
+    return [done[case] for case in cases]
 
 
 def _number(value) -> str:
@@ -317,10 +250,11 @@ def _verdict(ok: bool | None) -> str:
 
 
 def format_table(results: list[CaseResult]) -> str:
-    """The table of Qs* and the RMS profile errors against the targets."""
+    """The table of Qs* and the RMS profile errors against the targets (``seeds``: the realisations averaged; with
+    more than one the ± is the standard error between them, else the error within the run)."""
     lines = [
-        "run | Qs* simulated    | Qs* measured | ratio | within 20 % | RMS u_p [m/s] (< 0.05) | RMS phi (< 0.08) | L/d | averaged [s] | wall [s]",
-        "--- | ---------------- | ------------ | ----- | ----------- | ---------------------- | ---------------- | --- | ------------ | --------",
+        "run | Qs* simulated    | Qs* measured | ratio | within 20 % | RMS u_p [m/s] (< 0.05) | RMS phi (< 0.08) | L/d | seeds | averaged [s] | wall [s]",
+        "--- | ---------------- | ------------ | ----- | ----------- | ---------------------- | ---------------- | --- | ----- | ------------ | --------",
     ]
     for r in results:
         measured = r.qs_star_measured
@@ -334,7 +268,7 @@ def format_table(results: list[CaseResult]) -> str:
             + (f"{ratio:5.2f}" if ratio is not None else f"{'':5}") + f" | {_verdict(within):>11} | "
             + (f"{r.rms_u_p:.4f} {_verdict(u_ok):>3}" if r.rms_u_p is not None else "(prediction)").rjust(22) + " | "
             + (f"{r.rms_phi:.4f} {_verdict(phi_ok):>3}" if r.rms_phi is not None else "").rjust(16)
-            + f" | {r.length_diameters:3d} | {r.averaged_time:12.1f} | {r.wall_time:8.0f}")
+            + f" | {r.length_diameters:3d} | {r.realisations:5d} | {r.averaged_time:12.1f} | {r.wall_time:8.0f}")
     return "\n".join(lines)
 
 
@@ -343,7 +277,7 @@ def validate_frey2014(runs=(6, 14, 20), duration: float = DEFAULT_DURATION, devi
                       seed: int = 0, sample_interval: float = DEFAULT_SAMPLE_INTERVAL,
                       minimum_start: float = DEFAULT_MINIMUM_START, progress: bool = False, stream=None,
                       command: str = "warpflow validate frey2014", assignments=None,
-                      jobs: int | None = None, resume: bool = True) -> list[CaseResult]:
+                      jobs: int | None = None, resume: bool = True, realisations: int = 1) -> list[CaseResult]:
     """Run the validation (see the module docstring) and write its outputs into ``out``.
 
     Args:
@@ -352,7 +286,10 @@ def validate_frey2014(runs=(6, 14, 20), duration: float = DEFAULT_DURATION, devi
         device: "cpu", "cuda" or "cuda:N" (default: the scene's, cpu).
         out: the output folder (created; files in it of the same names are replaced).
         length: L / d of the periodic channel.
-        seed: seed of the bed and of the initial lattice.
+        seed: seed of the bed and of the initial lattice (of the first realisation).
+        realisations: realisations of every run, seeds ``seed`` ... ``seed + realisations - 1``, combined
+            (:func:`~warpflow.validation.cases.combine_realisations`: mean profiles and Qs*, errors between
+            realisations; summary.json keeps each one's result).
         sample_interval: seconds between profile samples.
         minimum_start: the average starts no earlier than this [s].
         progress: show each run's progress bar.
@@ -360,14 +297,14 @@ def validate_frey2014(runs=(6, 14, 20), duration: float = DEFAULT_DURATION, devi
         command: recorded in summary.json (``warpflow validate`` recognises its own outputs by it).
         assignments: ``SECTION.FIELD=VALUE`` changes (``--set``), the same for every run's scene,
             validated as in a scene file before any run starts; recorded in summary.json.
-        jobs: runs at once, each in its own process (default :func:`default_jobs`: one per core on the CPU, one
-            on a GPU); the numbers do not depend on it.
-        resume: load a run that an earlier call finished into ``out`` with the same scene and settings
-            (its ``case-run<r>.json``, written as each run ends) instead of running it again; False runs
-            every run (and replaces those files).
+        jobs: cases (run, seed) at once, each in its own process (default :func:`default_jobs`: one per core on
+            the CPU, one on a GPU); the numbers do not depend on it.
+        resume: load a case that an earlier call finished into ``out`` with the same scene and settings
+            (its ``case-run<r>-seed<s>.json``, written as each case ends) instead of running it again; False
+            runs every case (and replaces those files).
 
     Returns:
-        The :class:`CaseResult` of each run.
+        The :class:`CaseResult` of each run (its realisations combined).
     """
     stream = sys.stdout if stream is None else stream
     runs = tuple(runs)
@@ -375,40 +312,47 @@ def validate_frey2014(runs=(6, 14, 20), duration: float = DEFAULT_DURATION, devi
         frey2014.check_run(run)  # refuses an unknown run with its message, before any compute
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise ValueError(f"duration = {duration!r}: must be a finite number of seconds > 0")
-    jobs = default_jobs(runs, device) if jobs is None else jobs
+    if isinstance(realisations, bool) or not isinstance(realisations, int) or realisations < 1:
+        raise ValueError(f"realisations = {realisations!r}: must be an integer >= 1 (seeds per run)")
+    cases = [(run, seed + k) for run in runs for k in range(realisations)]
+    jobs = default_jobs(cases, device) if jobs is None else jobs
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs = {jobs!r}: must be an integer >= 1 (runs at once)")
     out = Path(out)
     assignments = list(assignments or ())
     from warpflow.sweep.fields import apply_assignments
 
-    # every run's scene with the changes, validated before any compute
-    scenes = {run: apply_assignments(frey2014.frey2014_scene(run, length, seed=seed, device=device or "cpu"), assignments)
-              for run in runs}
+    # every case's scene with the changes, validated before any compute
+    scenes = {(run, s): apply_assignments(frey2014.frey2014_scene(run, length, seed=s, device=device or "cpu"), assignments)
+              for run, s in cases}
     started = time.perf_counter()
-    keys = {run: case_key(scenes[run], duration, sample_interval, minimum_start) for run in runs}
+    keys = {case: case_key(scenes[case], duration, sample_interval, minimum_start) for case in cases}
     loaded = {}
-    for run in runs:
-        result = load_case(out, run, keys[run], command) if resume else None
+    for run, s in cases:
+        result = load_case(out, run, s, keys[run, s], command) if resume else None
         if result is not None:
-            loaded[run] = result
-            print(f"frey2014 run {run}: done before with the same scene and settings, loaded from "
-                  f"{out / CASE_FILE.format(run=run)} (Qs* = {result.qs_star:.4f}; delete the file to run it again)",
-                  file=stream, flush=True)
-    todo = [run for run in runs if run not in loaded]
-    fresh = _run_cases(todo, scenes, float(duration), length, seed, device, sample_interval, minimum_start, progress,
-                       jobs, stream, finished=lambda r: save_case(out, r, keys[r.run], command))
-    fresh = dict(zip(todo, fresh))
-    results = [loaded[run] if run in loaded else fresh[run] for run in runs]
+            loaded[run, s] = result
+            print(f"frey2014 run {run} seed {s}: done before with the same scene and settings, loaded from "
+                  f"{out / CASE_FILE.format(run=run, seed=s)} (Qs* = {result.qs_star:.4f}; delete the file to run it "
+                  f"again)", file=stream, flush=True)
+    todo = [case for case in cases if case not in loaded]
+    fresh = _run_cases(todo, scenes, float(duration), length, device, sample_interval, minimum_start, progress, jobs,
+                       stream, finished=lambda r: save_case(out, r, keys[r.run, r.seed], command))
+    done = {**loaded, **dict(zip(todo, fresh))}
+    each = {run: [done[run, s] for r, s in cases if r == run] for run in runs}
+    results = [combine_realisations(each[run]) for run in runs]
     settings = {"command": command, "runs": list(runs), "duration": duration, "device": device or "cpu", "length_diameters": length,
-                "seed": seed, "sample_interval": sample_interval, "minimum_start": minimum_start,
-                "set": assignments, "jobs": min(jobs, max(len(todo), 1)), "loaded": sorted(loaded),
+                "seed": seed, "realisations": realisations, "sample_interval": sample_interval,
+                "minimum_start": minimum_start, "set": assignments, "jobs": min(jobs, max(len(todo), 1)),
+                "loaded": [list(case) for case in cases if case in loaded],
                 "total_wall_time": time.perf_counter() - started}
+    if realisations > 1:
+        settings["each_realisation"] = [asdict(done[case]) for case in cases]
     written = write_outputs(results, out, settings)
     if assignments:
         print("scene changes (every run): " + ", ".join(assignments), file=stream)
     print(format_table(results), file=stream)
     print(f"total wall time {settings['total_wall_time']:.0f} s"
-          + (f" (runs {', '.join(map(str, sorted(loaded)))} loaded)" if loaded else "") + "; wrote " + ", ".join(str(p) for p in written),
+          + (f" ({len(loaded)} of {len(cases)} cases loaded)" if loaded else "") + "; wrote " + ", ".join(str(p) for p in written),
           file=stream, flush=True)
     return results
