@@ -228,7 +228,12 @@ def plot_results(results: list[CaseResult], out: Path) -> list[Path]:
     xs = np.arange(len(results))
     ax.errorbar(xs, [r.qs_star for r in results], yerr=[2 * r.qs_star_err for r in results], fmt="C0s", capsize=4,
                 label="warpflow (±2 s.e.)")
+    shown_each = False
     for x, r in zip(xs, results):
+        if len(r.qs_star_realisations) > 1:  # each realisation beside the mean
+            ax.plot([x + 0.12] * len(r.qs_star_realisations), r.qs_star_realisations, "C0.", alpha=0.6,
+                    label=None if shown_each else "each realisation")
+            shown_each = True
         if r.qs_star_measured is not None:
             ax.plot([x], [r.qs_star_measured], "ko", mfc="none", ms=8, label="Frey (2014)" if x == xs[0] else None)
             ax.fill_between([x - 0.25, x + 0.25], 0.8 * r.qs_star_measured, 1.2 * r.qs_star_measured, color="0.8",
