@@ -323,8 +323,7 @@ def test_an_interrupted_validation_resumes_with_the_runs_it_finished(tmp_path, m
 
 
 def test_case_files_of_others_are_not_ours(tmp_path):
-    from warpflow.validation.cases import CASE_FILE
-    from warpflow.validation.command import CASE_NAME
+    from warpflow.validation.cases import CASE_FILE, CASE_NAME
 
     assert all(CASE_NAME.fullmatch(CASE_FILE.format(run=run, seed=seed)) for run in frey2014.RUNS for seed in (0, 17))
     assert not CASE_NAME.fullmatch("case-run7-seed0.json")

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -23,10 +24,13 @@ import numpy as np
 
 from warpflow.validation import frey2014
 
-__all__ = ["CaseResult", "CASE_FILE", "case_key", "save_case", "load_case", "combine_realisations", "rms_errors"]
+__all__ = ["CaseResult", "CASE_FILE", "CASE_NAME", "case_key", "save_case", "load_case", "combine_realisations", "rms_errors"]
 
 #: the file of one finished case in the output folder (kept as it ends: an interrupted validation resumes)
 CASE_FILE = "case-run{run}-seed{seed}.json"
+#: the names CASE_FILE gives, over Frey's runs and any seed
+CASE_NAME = re.compile(re.escape(CASE_FILE).replace(r"\{run\}", "(" + "|".join(map(str, sorted(frey2014.RUNS))) + ")")
+                       .replace(r"\{seed\}", "[0-9]+"))
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,5 @@
-"""``warpflow validate frey2014 [--run 6|14|20 ...] [--duration S] [--device D] [--out DIR] [--jobs N] [--set F=V ...]``.
+"""``warpflow validate frey2014 [--run 6|14|20 ...] [--duration S] [--device D] [--out DIR] [--realisations R] [--jobs N]
+[--fresh] [--set F=V ...]``.
 
 :func:`add_validate_parser` adds the subcommand to the ``warpflow`` parser;
 :func:`validate_command` runs it (:func:`warpflow.validation.report.validate_frey2014`).
@@ -13,17 +14,14 @@ from __future__ import annotations
 
 import json
 import math
-import re
 from pathlib import Path
 
 from warpflow.argtypes import whole_number
 
-__all__ = ["add_validate_parser", "validate_command", "OUTPUT_NAMES", "CASE_NAME", "output_refusal"]
+__all__ = ["add_validate_parser", "validate_command", "OUTPUT_NAMES", "output_refusal"]
 
 #: the files ``warpflow validate frey2014`` writes into --out
 OUTPUT_NAMES = ("validation.csv", "qs_star.csv", "summary.json", "frey2014_profiles.png", "frey2014_qs_star.png")
-#: the per-case results it keeps there as each case ends (what a validation started again loads)
-CASE_NAME = re.compile(r"case-run(6|14|20)-seed[0-9]+\.json")
 _MARK = "warpflow validate frey2014"
 
 
@@ -45,11 +43,13 @@ def output_refusal(out: Path) -> str | None:
     entries = {p.name for p in out.iterdir()}
     if not entries:
         return None
+    from warpflow.validation.cases import CASE_NAME  # the per-case results kept as each case ends
+
     cases = {name for name in entries if CASE_NAME.fullmatch(name)}
     foreign = sorted(entries - set(OUTPUT_NAMES) - cases)
     # ours: its summary, or (a validation stopped before its end) one of its per-case results, says so
-    ours = (out / "summary.json").is_file() and _written_by_validate(out / "summary.json", case=False)
-    ours = ours or any(_written_by_validate(out / name, case=True) for name in sorted(cases) if (out / name).is_file())
+    ours = _written_by_validate(out / "summary.json", case=False)
+    ours = ours or any(_written_by_validate(out / name, case=True) for name in sorted(cases))
     if foreign or not ours:
         what = f"holds {foreign[0]!r}" if foreign else "was not written by warpflow validate"
         return (f"--out {out}: a folder that {what}; warpflow replaces only the outputs of an earlier "
