@@ -125,6 +125,37 @@ def lammps_scene(path: Path, rep: int, dt: float, **numerics) -> Scene:
     )
 
 
+def add_block_chunk_arguments(parser) -> None:
+    """The CUDA chunk-launch flags (warpflow.stepper.BLOCK_CHUNK_*), shared by the GPU benchmarks."""
+    parser.add_argument("--block-chunk", type=int, default=None, metavar="N",
+                        help="CUDA: run a chunk of a scene (or ensemble) of at most N mobile particles as one launch of "
+                             "resident blocks, a grid barrier between substeps (warpflow.stepper.BLOCK_CHUNK_MAX_PARTICLES; "
+                             "0: a launch per substep; default: the package's)")
+    parser.add_argument("--block-threads", type=int, default=None, metavar="T",
+                        help="threads per block of that launch (warpflow.stepper.BLOCK_CHUNK_THREADS)")
+    parser.add_argument("--max-blocks", type=int, default=None, metavar="B",
+                        help="its most blocks (warpflow.stepper.BLOCK_CHUNK_MAX_BLOCKS; 0: the SM count; 1: one block)")
+    parser.add_argument("--launch-block-dim", type=int, default=None, metavar="T",
+                        help="CUDA threads per block of a launch per substep (warpflow.stepper.LAUNCH_BLOCK_DIM; 0: Warp's 256)")
+
+
+def apply_block_chunk(args):
+    """Set the flags of :func:`add_block_chunk_arguments` on warpflow.stepper; returns that module."""
+    import warpflow.stepper as stepper_module
+
+    for flag, name in ((args.block_chunk, "BLOCK_CHUNK_MAX_PARTICLES"), (args.block_threads, "BLOCK_CHUNK_THREADS"),
+                       (args.max_blocks, "BLOCK_CHUNK_MAX_BLOCKS"), (args.launch_block_dim, "LAUNCH_BLOCK_DIM")):
+        if flag is not None:
+            setattr(stepper_module, name, flag)
+    return stepper_module
+
+
+def block_chunk_note(stepper_module) -> str:
+    return (f"block chunk up to: {stepper_module.BLOCK_CHUNK_MAX_PARTICLES} particles ({stepper_module.BLOCK_CHUNK_THREADS} "
+            f"threads a block, at most {stepper_module.BLOCK_CHUNK_MAX_BLOCKS or 'SM count'} blocks); "
+            f"launch block_dim {stepper_module.LAUNCH_BLOCK_DIM or 256}")
+
+
 def measure(scene: Scene, steps: int, device: str, warmup: int = 200, check_stability: bool = True) -> dict:
     sim = Simulation(scene, device=device, check_stability=check_stability)
     sim.run(steps=warmup)  # compiles, fills the history
@@ -146,7 +177,10 @@ def measure(scene: Scene, steps: int, device: str, warmup: int = 200, check_stab
         "rate": n * steps / wall,
         "rebuilds": sim.counters["rebuilds"] - rebuilds0,
         "contacts": contacts,
+        "candidates": float(sim.neighbours.candidate_count.numpy()[:n].mean()) if n else 0.0,
         "mean_u": float(sim.velocities()[:, 0].mean()) if n else 0.0,
+        "launch": (f"{sim.stepper.chunk_blocks}x{sim.stepper.block_threads}" if sim.stepper.block_chunk else "per step"),
+        "us_per_step": 1e6 * wall / steps,
     }
 
 
@@ -189,14 +223,9 @@ def main(argv=None) -> int:
     parser.add_argument("--contact-timing", default="interpolated", choices=["interpolated", "step"],
                         help="numerics.contact_timing ('step' is the first session's engine)")
     parser.add_argument("--no-stability-check", action="store_true", help="compile out the instability check (to measure its cost)")
-    parser.add_argument("--one-block", type=int, default=None, metavar="N",
-                        help="CUDA: run a chunk of a scene of at most N mobile particles as one launch of one thread block "
-                             "(warpflow.stepper.ONE_BLOCK_MAX_PARTICLES; 0: a launch per substep; default: the package's)")
+    add_block_chunk_arguments(parser)
     args = parser.parse_args(argv)
-    if args.one_block is not None:
-        import warpflow.stepper
-
-        warpflow.stepper.ONE_BLOCK_MAX_PARTICLES = args.one_block
+    stepper_module = apply_block_chunk(args)
     import warp as wp
 
     wp.config.quiet = True
@@ -207,8 +236,8 @@ def main(argv=None) -> int:
         sizes = args.n or ([1000, 10000, 100000] if args.device == "cpu" else [1000, 10000, 100000, 1000000, 4000000])
         cases = [(f"dense {n}", dense_layer(n, time_step=args.dt, **numerics)) for n in sizes]
     print(header(args.device, args.precision) + f"  cpu_threads: {args.cpu_threads or 'auto'}  chunk_steps: {args.chunk_steps}  stability check: {'off' if args.no_stability_check else 'on'}"
-          f"  one block up to: {__import__('warpflow.stepper').stepper.ONE_BLOCK_MAX_PARTICLES} particles")
-    print(f"{'case':<16} {'mobile':>9} {'bed':>7} {'steps':>7} {'wall_s':>8} {'rebuilds':>8} {'Z':>5} {'<u> m/s':>8} {'particle_steps/s':>17}")
+          f"  {block_chunk_note(stepper_module)}")
+    print(f"{'case':<16} {'mobile':>9} {'bed':>7} {'steps':>7} {'wall_s':>8} {'rebuilds':>8} {'Z':>5} {'<u> m/s':>8} {'particle_steps/s':>17} {'us/step':>8} {'launch':>9}")
     last = 0.0
     for name, scene in cases:
         n = len(scene.particle_positions())
@@ -216,7 +245,7 @@ def main(argv=None) -> int:
         steps = args.steps or max(200, int(target / max(n, 1)))
         r = measure(scene, steps, args.device, check_stability=not args.no_stability_check)
         last = r["rate"]
-        print(f"{name:<16} {r['mobile']:>9} {r['bed']:>7} {r['steps']:>7} {r['wall_s']:>8.3f} {r['rebuilds']:>8} {r['contacts']:>5.2f} {r['mean_u']:>8.3f} {r['rate']:>17.4g}", flush=True)
+        print(f"{name:<16} {r['mobile']:>9} {r['bed']:>7} {r['steps']:>7} {r['wall_s']:>8.3f} {r['rebuilds']:>8} {r['contacts']:>5.2f} {r['mean_u']:>8.3f} {r['rate']:>17.4g} {r['us_per_step']:>8.2f} {r['launch']:>9}", flush=True)
     print(f"particle_steps_per_s {last:.4g}")
     return 0
 

@@ -27,7 +27,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from dem_throughput import header  # noqa: E402
+from dem_throughput import add_block_chunk_arguments, apply_block_chunk, block_chunk_note, header  # noqa: E402
 
 from warpflow.ensemble import Ensemble  # noqa: E402
 from warpflow.presets import fast_paper_scene, paper_scene  # noqa: E402
@@ -88,13 +88,15 @@ def main(argv=None) -> int:
     parser.add_argument("--warmup", type=int, default=None, help="warm-up substeps (default 10 %% of --steps)")
     parser.add_argument("--cpu-threads", type=int, default=0, help="numerics.cpu_threads of every scene (0: auto)")
     parser.add_argument("--no-sequential", action="store_true", help="time the ensemble only (no speed-up)")
+    add_block_chunk_arguments(parser)
     args = parser.parse_args(argv)
+    stepper_module = apply_block_chunk(args)
     import warp as wp
 
     wp.config.quiet = True
     steps = args.steps or (3000 if args.device == "cpu" else 20000)
     warmup = args.warmup if args.warmup is not None else max(100, steps // 10)
-    print(header(args.device, "float64") + f"  preset: {args.preset}  steps: {steps} (+{warmup} warm-up)")
+    print(header(args.device, "float64") + f"  preset: {args.preset}  steps: {steps} (+{warmup} warm-up)  {block_chunk_note(stepper_module)}")
     print(f"{'scenes':>6} {'particles':>9}  {'mode':<10} {'wall_s':>8} {'cpu_s':>7} {'particle_steps/s':>16} {'dem_s':>7} {'fluid_s':>7} "
           f"{'rebuild_s':>9} {'speed-up':>8} {'cpu_ratio':>9}  identical")
     for count in args.scenes:

@@ -30,6 +30,9 @@ import tempfile
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from dem_throughput import add_block_chunk_arguments, apply_block_chunk, block_chunk_note  # noqa: E402
+
 
 def _ensemble(scenes, steps: int, stores: Path | None, first: int, profiler=None):
     """An ensemble of ``scenes`` with a store each (or none) run ``first`` substeps (the stores' set-up, the first
@@ -76,7 +79,9 @@ def main(argv=None) -> int:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--no-stores", action="store_true")
     parser.add_argument("--profile", default=None, help="cProfile the last chunk length's run into this file")
+    add_block_chunk_arguments(parser)
     args = parser.parse_args(argv)
+    stepper_module = apply_block_chunk(args)
 
     import warp as wp
 
@@ -94,7 +99,7 @@ def main(argv=None) -> int:
     particles = sum(s.generated_particle_count() for s in base)
     print(f"sweep {spec.name}: {len(points)} points, {particles} particles, dt = {dt:g} s, {steps} substeps per point "
           f"({args.duration:g} s; the sweep's own {spec.duration:g} s), device {args.device} "
-          f"({wp.get_device(args.device).name}), stores {'no' if args.no_stores else 'yes'}", flush=True)
+          f"({wp.get_device(args.device).name}), stores {'no' if args.no_stores else 'yes'}, {block_chunk_note(stepper_module)}", flush=True)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for chunk in args.chunk_steps:

@@ -175,7 +175,7 @@ def make_step_kernel(
     spanwise_fluctuations: bool = False,
     side_wall_friction: bool = False,
     team: bool = False,
-    one_block: bool = False,
+    block_chunk: int = 0,
 ):
     """The fused substep kernel for one set of compile-time options.
 
@@ -226,16 +226,17 @@ def make_step_kernel(
             (:func:`warpflow.kernels.team.make_team_chunk_kernel`): the same
             substep, the flags and the collision-event counter updated with
             atomics that hold across CPU threads.
-        one_block: the chunk kernel of one CUDA thread block instead
+        block_chunk: if > 0, the chunk kernel of resident CUDA blocks of up
+            to this many threads instead
             (:func:`warpflow.kernels.block.make_block_chunk_kernel`): all the
-            chunk's substeps in one launch, ``__syncthreads()`` between them
-            (one scene, not batched; CUDA).
+            chunk's substeps in one launch, a grid barrier between them (one
+            scene or a batched ensemble; CUDA).
 
     Returns:
         The ``wp.kernel`` ``dem_substep(src, dst, lists, constants, fluid,
         records, scenes, first_block, step_in_chunk, steps_left, chunk_length)``
         (with ``team``: ``dem_team_chunk``, see :mod:`warpflow.kernels.team`;
-        with ``one_block``: ``dem_block_chunk``, see :mod:`warpflow.kernels.block`).
+        with ``block_chunk``: ``dem_block_chunk``, see :mod:`warpflow.kernels.block`).
     """
     types = substep_types(scalar)
     Constants, Buffers, Lists, Fluid, Records, Slot, Scenes = (
@@ -519,10 +520,8 @@ def make_step_kernel(
 
     if team:
         return make_team_chunk_kernel(types, block_substep, particle_substep, batched)
-    if one_block:
-        if batched:
-            raise ValueError("one_block: one scene only (an ensemble's blocks fill the device)")
-        return make_block_chunk_kernel(types, particle_substep)
+    if block_chunk:
+        return make_block_chunk_kernel(types, block_substep, block_chunk)
 
     @wp.kernel(enable_backward=False, module="unique", module_options={"optimization_level": 3})
     def dem_substep(

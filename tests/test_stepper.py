@@ -1,7 +1,7 @@
 """The stepper (warpflow/stepper.py): chunks of substeps as one captured graph per (count, parity), bit-reproducible,
 and the CPU team (each member's chunk kernel over its range of particles, a native barrier between substeps),
 bit-identical to one thread: dry and coupled, with and without force records, collision events, the flags of
-an unstable run, any chunk length; on CUDA the one-block chunk of a small scene against a launch per substep.
+an unstable run, any chunk length; on CUDA the block chunk of a small scene (and of an ensemble) against a launch per substep.
 The barrier and the atomics themselves: tests/kernels/test_kernels_team.py."""
 
 import numpy as np
@@ -121,29 +121,72 @@ def test_a_team_stops_an_unstable_run_with_the_same_diagnosis(device):
 
 
 @requires_cuda
+@pytest.mark.parametrize("shape", [(1024, 1), (128, 0), (32, 0)], ids=["one-block", "blocks-of-128", "blocks-of-32"])
 @pytest.mark.parametrize("scene", ["dry", "wet+forces", "flat+collisions+forces", "wet+side_walls"])
-def test_one_block_chunks_match_a_launch_per_substep_on_cuda(scene, monkeypatch):
-    """CUDA, a scene of <= ONE_BLOCK_MAX_PARTICLES: all the chunk's substeps in one launch of one block
-    (__syncthreads between them) give the bits of one launch per substep: state, history, records, events."""
+def test_block_chunks_match_a_launch_per_substep_on_cuda(scene, shape, monkeypatch):
+    """CUDA, a scene of <= BLOCK_CHUNK_MAX_PARTICLES: all the chunk's substeps in one launch of resident blocks
+    (one block: __syncthreads; several: the grid barrier) give the bits of one launch per substep: state,
+    history, records, events."""
     import warpflow.stepper as stepper_module
 
     base = {"dry": DRY, "wet": WET, "flat": DRY.replace(bed={"placement": "flat"})}[scene.split("+")[0]]
     base = base.replace(domain={"length": 0.5}, output={"forces": "+forces" in scene, "collisions": "+collisions" in scene})
     if "+side_walls" in scene:
         base = base.replace(contact={"side_wall_friction_coefficient": 0.4, "side_wall_load_fraction": 0.08})
-    monkeypatch.setattr(stepper_module, "ONE_BLOCK_MAX_PARTICLES", 1024)
-    assert 700 < len(base.particle_positions()) <= stepper_module.ONE_BLOCK_MAX_PARTICLES
+    monkeypatch.setattr(stepper_module, "BLOCK_CHUNK_MAX_PARTICLES", 1024)
+    monkeypatch.setattr(stepper_module, "BLOCK_CHUNK_THREADS", shape[0])
+    monkeypatch.setattr(stepper_module, "BLOCK_CHUNK_MAX_BLOCKS", shape[1])
+    assert 700 < len(base.particle_positions()) <= stepper_module.BLOCK_CHUNK_MAX_PARTICLES
     block, sim = _team_run(base, 1, 4000, "cuda:0")
-    assert sim.stepper.one_block and sim.stepper.block_threads % 32 == 0
-    monkeypatch.setattr(stepper_module, "ONE_BLOCK_MAX_PARTICLES", 0)
+    assert sim.stepper.block_chunk and sim.stepper.block_threads % 32 == 0
+    assert (sim.stepper.chunk_blocks == 1) == (shape[1] == 1) and sim.stepper.chunk_blocks <= sim.model.device.sm_count
+    monkeypatch.setattr(stepper_module, "BLOCK_CHUNK_MAX_PARTICLES", 0)
     launches, sim = _team_run(base, 1, 4000, "cuda:0")
-    assert not sim.stepper.one_block
+    assert not sim.stepper.block_chunk
     _assert_same(block, launches)
     assert block["rebuilds"] > 3
     if scene.startswith("wet"):  # the lattice still falls through the fluid after 4000 substeps: drag, no contacts
         assert np.any(block["fluid"] != 0.0) and np.abs(block["velocities"]).max() > 0.0
     else:
         assert block["contacts"]
+
+
+@requires_cuda
+def test_a_launch_per_substep_of_any_block_dim_gives_the_same_bits_on_cuda(monkeypatch):
+    """LAUNCH_BLOCK_DIM spreads the threads of a launch over more or fewer blocks: the same numbers."""
+    import warpflow.stepper as stepper_module
+
+    base = WET.replace(domain={"length": 0.5}, output={"forces": True})
+    runs = []
+    for block_dim in (0, 32):
+        monkeypatch.setattr(stepper_module, "LAUNCH_BLOCK_DIM", block_dim)
+        runs.append(_team_run(base, 1, 3000, "cuda:0")[0])
+    _assert_same(*runs)
+
+
+@requires_cuda
+def test_an_ensembles_block_chunks_match_a_launch_per_substep_on_cuda(monkeypatch):
+    """CUDA, three coupled scenes in one ensemble: the grid barrier's chunk gives the per-substep launches' bits."""
+    import sys
+    from pathlib import Path
+
+    import warpflow.stepper as stepper_module
+    from warpflow.ensemble import Ensemble
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent / "ensemble"))
+    from ensemble_scenes import three_scenes
+
+    states = []
+    for limit in (100000, 0):
+        monkeypatch.setattr(stepper_module, "BLOCK_CHUNK_MAX_PARTICLES", limit)
+        monkeypatch.setattr(stepper_module, "BLOCK_CHUNK_THREADS", 64)
+        ens = Ensemble(three_scenes("cuda:0"))
+        assert ens.stepper.block_chunk == (limit > 0) and (limit == 0 or ens.stepper.chunk_blocks > 1)
+        ens.run(steps=8000)
+        states.append({k: getattr(ens.state, k).numpy() for k in ("positions", "velocities", "spins", "history", "contact_count")})
+    for key in states[0]:
+        np.testing.assert_array_equal(states[0][key], states[1][key])
+    assert states[0]["contact_count"].sum() > 0
 
 
 @pytest.mark.cpu_only(TEAM)
@@ -170,3 +213,19 @@ def test_the_probe_keeps_the_faster_way():
     assert solo_is_faster(False, [1.0, 1.0, 9.0], [0.85])
     assert solo_is_faster(True, [0.95], [1.0, 1.0, 0.1])
     assert not solo_is_faster(True, [0.85], [1.0, 1.0, 0.1])
+
+
+@pytest.mark.parametrize("units, sm_count, threads, max_blocks, expected", [
+    (1000, 132, 128, 0, (8, 128)),     # one particle a thread, 8 resident blocks
+    (1000, 132, 128, 1, (1, 1024)),    # one block: up to 1024 threads
+    (45469, 132, 128, 0, (132, 352)),  # an ensemble larger than the SMs x threads: more threads a block, a loop
+    (10, 132, 128, 0, (1, 32)),        # at least a warp
+    (200000, 4, 128, 0, (4, 1024)),    # capped at 1024 threads: each loops over its blocks
+    (5, 0, 128, 0, (1, 32)),           # no SM count (the CPU): one block
+])
+def test_block_chunk_shape(units, sm_count, threads, max_blocks, expected):
+    from warpflow.stepper import block_chunk_shape
+
+    blocks, per_block = block_chunk_shape(units, sm_count, threads, max_blocks)
+    assert (blocks, per_block) == expected
+    assert blocks * per_block >= units or per_block == 1024 and blocks <= max(1, max_blocks or sm_count)

@@ -11,8 +11,9 @@ kept in step by native spin waits (:mod:`warpflow.kernels.team`;
 bit-identical to one thread: the substep is a gather over double-buffered
 state, and the shared counters are native atomics).  The ranges are redrawn
 between chunks so that the members take equal time (:meth:`CpuTeam.share`).
-On CUDA a scene of at most :data:`ONE_BLOCK_MAX_PARTICLES` mobile particles
-runs each chunk as one launch of one thread block (:mod:`warpflow.kernels.block`;
+On CUDA a scene (or an ensemble) of at most :data:`BLOCK_CHUNK_MAX_PARTICLES`
+mobile particles runs each chunk as one launch of resident thread blocks with a
+grid barrier between the substeps (:mod:`warpflow.kernels.block`;
 bit-identical to a launch per substep).
 """
 
@@ -28,18 +29,25 @@ import weakref
 import numpy as np
 import warp as wp
 
-from warpflow.kernels.block import MAX_THREADS as ONE_BLOCK_THREADS
+from warpflow.kernels.block import MAX_THREADS as BLOCK_MAX_THREADS
 from warpflow.kernels.substep import make_step_kernel
 from warpflow.kernels.team import DONE, LEFT, PARKED, RECALLED, STARTING, STRIDE, post_chunk, recall_members
 
-__all__ = ["Stepper", "CpuTeam", "AUTO_THREADS_MIN_PARTICLES", "ONE_BLOCK_MAX_PARTICLES", "team_size"]
+__all__ = ["Stepper", "CpuTeam", "AUTO_THREADS_MIN_PARTICLES", "BLOCK_CHUNK_MAX_PARTICLES", "block_chunk_shape", "team_size"]
 
 #: numerics.cpu_threads = 0 uses every core from this many particles on
 AUTO_THREADS_MIN_PARTICLES = 4096
-#: on CUDA a single scene of at most this many mobile particles runs a chunk as one launch of one block of
-#: up to ONE_BLOCK_THREADS threads (0: never; the result is the same bit for bit either way).  Off until its
-#: speed is measured on a GPU (benchmarks/dem_throughput.py --one-block)
-ONE_BLOCK_MAX_PARTICLES = 0
+#: on CUDA a scene or an ensemble of at most this many mobile particles runs a chunk as one launch of
+#: resident blocks, a grid barrier between its substeps (0: never; the result is the same bit for bit either
+#: way).  Off until its speed is measured on a GPU (benchmarks/dem_throughput.py --block-chunk)
+BLOCK_CHUNK_MAX_PARTICLES = 0
+#: that launch's threads per block, and its most blocks (0: the device's SM count, so that all are resident;
+#: 1: one block of up to 1024 threads, __syncthreads alone)
+BLOCK_CHUNK_THREADS = 128
+BLOCK_CHUNK_MAX_BLOCKS = 0
+#: CUDA threads per block of a launch per substep (0: Warp's default, 256); fewer spread a small scene's
+#: threads over more SMs (the same bits either way)
+LAUNCH_BLOCK_DIM = 0
 
 #: a team's chunks are timed (wall per substep; not a chunk that compiled or captured its launches); every
 #: PROBE_EVERY chunks one runs the other way (one thread instead of the team, or the team again), and the next
@@ -59,6 +67,21 @@ COST_CONTACT = 12.0
 #: BALANCE_EVERY chunks, unless the slowest member took less than BALANCED x the mean
 BALANCE_EVERY = 16
 BALANCED = 1.03
+
+
+def block_chunk_shape(units: int, sm_count: int, threads: int | None = None, max_blocks: int | None = None):
+    """(blocks, threads per block) of a chunk launch over ``units`` particle blocks (:mod:`warpflow.kernels.block`).
+
+    At most ``max_blocks`` blocks (:data:`BLOCK_CHUNK_MAX_BLOCKS`; 0: the SM count, so that all are resident at
+    once, which the grid barrier needs), each of ``threads`` (:data:`BLOCK_CHUNK_THREADS`) or, where fewer blocks
+    than that would need, up to 1024, rounded up to a warp; at least one block.
+    """
+    threads = BLOCK_CHUNK_THREADS if threads is None else threads
+    max_blocks = BLOCK_CHUNK_MAX_BLOCKS if max_blocks is None else max_blocks
+    limit = max(1, max_blocks or sm_count)
+    blocks = max(1, min(limit, -(-units // threads)))
+    per_block = -(-units // blocks)
+    return blocks, min(BLOCK_MAX_THREADS, 32 * (-(-per_block // 32)))
 
 
 def team_size(scene, model) -> int:
@@ -283,9 +306,12 @@ class Stepper:
         self.fluid = fluid
         size = team_size(scene, model)
         n = model.mobile_count
-        self.one_block = model.device.is_cuda and scenes is None and 0 < n <= ONE_BLOCK_MAX_PARTICLES
-        #: threads of the one block (a multiple of 32), or 0
-        self.block_threads = min(ONE_BLOCK_THREADS, 32 * ((n + 31) // 32)) if self.one_block else 0
+        self.block_chunk = model.device.is_cuda and 0 < n <= BLOCK_CHUNK_MAX_PARTICLES
+        #: the chunk launch's blocks and threads per block (a multiple of 32), or 0, 0
+        self.chunk_blocks, self.block_threads = (
+            block_chunk_shape(self._block_count(), model.device.sm_count) if self.block_chunk else (0, 0))
+        # the grid barrier's counter (made here: never inside a graph's capture)
+        self._arrive = wp.zeros(1, dtype=wp.uint32, device=model.device) if self.block_chunk else None
         self._kernel_options = dict(
             scalar=model.scalar,
             keep_slip_dashpot=scene.contact.slip_dashpot == "keep",
@@ -306,7 +332,7 @@ class Stepper:
             spanwise_fluctuations=bool(fl and fl.turbulent_fluctuations != "none" and fl.drag_law != "none"
                                        and fl.fluctuation_spanwise),
         )
-        self.kernel = make_step_kernel(**self._kernel_options, team=size > 1, one_block=self.one_block)
+        self.kernel = make_step_kernel(**self._kernel_options, team=size > 1, block_chunk=self.block_threads)
         self._solo_kernel = None  # a team's one-thread kernel, built at the first probe (the same bits)
         self._times = {True: collections.deque(maxlen=PROBE_KEEP), False: collections.deque(maxlen=PROBE_KEEP)}
         self._since_probe = 0
@@ -340,6 +366,7 @@ class Stepper:
         blocks = self._block_count()
         if blocks == 0:
             return
+        block_dim = LAUNCH_BLOCK_DIM if m.device.is_cuda and LAUNCH_BLOCK_DIM > 0 else None
         for k in range(count):
             src, dst = states[k % 2], states[(k + 1) % 2]
             wp.launch(
@@ -348,14 +375,16 @@ class Stepper:
                 inputs=[src.buffers, dst.buffers, self.neighbours.struct, m.constants, self.fluid, self.records.struct,
                         self.scenes, 0, k, count - 1 - k, max(count, self._chunk_steps)],
                 device=m.device,
+                block_dim=block_dim,
             )
 
     def _block_launch(self, buffers, parity: int, count: int) -> None:
-        """The chunk as one launch of one block (:mod:`warpflow.kernels.block`)."""
+        """The chunk as one launch of resident blocks (:mod:`warpflow.kernels.block`)."""
         m, t = self.model, self.block_threads
-        wp.launch(self.kernel, dim=t, block_dim=t,
+        threads = t * self.chunk_blocks
+        wp.launch(self.kernel, dim=threads, block_dim=t,
                   inputs=[buffers[0].buffers, buffers[1].buffers, self.neighbours.struct, m.constants, self.fluid, self.records.struct,
-                          self.scenes, parity, count, max(count, self._chunk_steps)],
+                          self.scenes, self._arrive, parity, count, max(count, self._chunk_steps), self._block_count(), threads],
                   device=m.device)
 
     def _team_launches(self, buffers) -> list:
@@ -442,7 +471,7 @@ class Stepper:
             with wp.ScopedDevice(self.model.device):
                 wp.capture_begin()
                 try:
-                    if self.one_block:
+                    if self.block_chunk:
                         self._block_launch(buffers, parity, count)
                     else:
                         self._launches(states, count, kernel)
