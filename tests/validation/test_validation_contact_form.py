@@ -100,3 +100,23 @@ def test_restitution_form_round_trips_through_toml():
     assert again.contact == scene.contact
     assert again.contact_scales == scene.contact_scales
     np.testing.assert_array_equal(again.particle_positions(), scene.particle_positions())
+
+
+def test_the_tangential_dashpot_can_be_left_out_of_the_restitution_form():
+    """contact.tangential_dashpot = "none" (YADE's ViscElMat restitution form): eta_s = 0, eta_n as with it."""
+    particles = ParticleSpec(diameter=6e-3, density=2500.0, added_mass_coefficient=0.5)
+    both = ContactSpec(normal_stiffness=1.9e4, tangential_stiffness=9.5e3, restitution=0.5)
+    normal_only = ContactSpec(normal_stiffness=1.9e4, tangential_stiffness=9.5e3, restitution=0.5, tangential_dashpot="none")
+    scales = ContactScales.of(particles, both, 1000.0)
+    a = both.resolved(scales.mass, scales.inertia, particles.diameter)
+    b = normal_only.resolved(scales.mass, scales.inertia, particles.diameter)
+    assert b.tangential_damping == 0.0 < a.tangential_damping
+    assert b.normal_damping == a.normal_damping and b.tangential_dashpot == "same_ratio" and b.restitution == 0.0
+    assert ContactScales.of(particles, normal_only, 1000.0).restitution_pp == pytest.approx(0.5, rel=1e-12)
+    with pytest.raises(SceneError) as error:
+        ContactSpec(tangential_dashpot="none")
+    assert "contact.tangential_dashpot = 'none': chooses the tangential dashpot of the restitution form" in str(error.value)
+    with pytest.raises(SceneError):
+        ContactSpec(restitution=0.5, tangential_dashpot="half")
+    scene = _scene(normal_only)
+    assert Scene.from_toml(scene.to_toml()).contact == normal_only

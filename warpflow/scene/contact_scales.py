@@ -7,12 +7,14 @@ contact mode.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from warpflow.scene.specs import ContactSpec, ParticleSpec
 
-__all__ = ["ContactScales"]
+__all__ = ["ContactScales", "resolve_contact"]
 
 
 @dataclass(frozen=True)
@@ -108,3 +110,24 @@ def _ratio(a: float, b: float) -> float:
     if b == 0.0:
         return math.inf if a > 0.0 else 0.0
     return a / b
+
+
+def resolve_contact(contact: ContactSpec, mass: float, inertia: float, diameter: float) -> ContactSpec:
+    """:meth:`ContactSpec.resolved`: the dashpots from ``restitution`` (and ``tangential_dashpot``), phi from
+    ``friction_coefficient``; ``contact`` itself where neither form is used."""
+    if contact.restitution == 0.0 and contact.friction_coefficient == 0.0:
+        return contact
+    changes: dict[str, Any] = {}
+    if contact.restitution > 0.0:
+        log_e = math.log(contact.restitution)
+        zeta = -log_e / math.hypot(math.pi, log_e)
+        tangential_mass = 1.0 / (2.0 * (1.0 / mass + (0.5 * diameter) ** 2 / inertia))
+        changes["normal_damping"] = 2.0 * zeta * math.sqrt(contact.normal_stiffness * 0.5 * mass)
+        changes["tangential_damping"] = (2.0 * zeta * math.sqrt(contact.tangential_stiffness * tangential_mass)
+                                         if contact.tangential_dashpot == "same_ratio" else 0.0)
+        changes["restitution"] = 0.0
+        changes["tangential_dashpot"] = "same_ratio"  # the resolved law states eta_s itself
+    if contact.friction_coefficient > 0.0:
+        changes["friction_angle"] = math.degrees(math.atan(contact.friction_coefficient))
+        changes["friction_coefficient"] = 0.0
+    return dataclasses.replace(contact, **changes)

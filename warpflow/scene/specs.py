@@ -133,6 +133,12 @@ class ContactSpec:
             a particle-bed impact (m_eff = m) then rebounds with
             exp(-pi (zeta/sqrt 2) / sqrt(1 - zeta^2/2)) (0.62 for e = 0.5).
             normal_damping and tangential_damping must be left at their defaults.
+        tangential_dashpot: model.md [choice] of the restitution form's tangential
+            dashpot: "same_ratio" (default: eta_s with the normal mode's damping
+            ratio, above) or "none" (eta_s = 0, an undamped tangential spring with
+            Coulomb slip: the ViscElMat law of YADE, whose restitution form damps
+            the normal mode only, the code of Maurin et al. 2015).  Only with
+            restitution > 0.
         friction_coefficient: the friction form of eq (4): mu = tan(phi) [-],
             >= 0; 0 (default) means friction_angle gives it.  With mu > 0,
             phi = atan(mu) and friction_angle must be left at its default.
@@ -157,6 +163,7 @@ class ContactSpec:
     slip_dashpot: str = "keep"
     tensile_normal: str = "allow"
     restitution: float = 0.0
+    tangential_dashpot: str = "same_ratio"
     friction_coefficient: float = 0.0
     side_wall_friction_coefficient: float = 0.0
     side_wall_load_fraction: float = 0.0
@@ -171,6 +178,7 @@ class ContactSpec:
         choice("contact.slip_dashpot", self.slip_dashpot, ("keep", "drop"))
         choice("contact.tensile_normal", self.tensile_normal, ("allow", "clamp"))
         in_range("contact.restitution", self.restitution, 0.0, 1.0, closed_high=True)
+        choice("contact.tangential_dashpot", self.tangential_dashpot, ("same_ratio", "none"))
         non_negative("contact.friction_coefficient", self.friction_coefficient)
         non_negative("contact.side_wall_friction_coefficient", self.side_wall_friction_coefficient)
         in_range("contact.side_wall_load_fraction", self.side_wall_load_fraction, 0.0, 1.0, closed_high=True)
@@ -180,6 +188,9 @@ class ContactSpec:
             fail(name, value, "must be > 0 together with the other of contact.side_wall_friction_coefficient and "
                  "contact.side_wall_load_fraction (the side-wall friction needs both), or both 0 (none)")
         defaults = ContactSpec.__dataclass_fields__
+        if self.restitution == 0.0 and self.tangential_dashpot != defaults["tangential_dashpot"].default:
+            fail("contact.tangential_dashpot", self.tangential_dashpot, "chooses the tangential dashpot of the restitution "
+                 "form: set contact.restitution > 0, or give contact.tangential_damping itself")
         if self.restitution > 0.0:
             for name in ("normal_damping", "tangential_damping"):
                 if getattr(self, name) != defaults[name].default:
@@ -207,23 +218,9 @@ class ContactSpec:
             else a copy with ``restitution = friction_coefficient = 0`` and the
             derived normal_damping, tangential_damping, friction_angle.
         """
-        import dataclasses
-        import math
+        from warpflow.scene.contact_scales import resolve_contact
 
-        if self.restitution == 0.0 and self.friction_coefficient == 0.0:
-            return self
-        changes: dict[str, Any] = {}
-        if self.restitution > 0.0:
-            log_e = math.log(self.restitution)
-            zeta = -log_e / math.hypot(math.pi, log_e)
-            tangential_mass = 1.0 / (2.0 * (1.0 / mass + (0.5 * diameter) ** 2 / inertia))
-            changes["normal_damping"] = 2.0 * zeta * math.sqrt(self.normal_stiffness * 0.5 * mass)
-            changes["tangential_damping"] = 2.0 * zeta * math.sqrt(self.tangential_stiffness * tangential_mass)
-            changes["restitution"] = 0.0
-        if self.friction_coefficient > 0.0:
-            changes["friction_angle"] = math.degrees(math.atan(self.friction_coefficient))
-            changes["friction_coefficient"] = 0.0
-        return dataclasses.replace(self, **changes)
+        return resolve_contact(self, mass, inertia, diameter)
 
 
 @dataclass(frozen=True)
