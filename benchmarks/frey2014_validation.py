@@ -108,6 +108,18 @@ VARIANTS = {
                            "no side walls, no added mass (the reference model's grains have none)"),
     "none-no-fluid-fraction": (_with(_NONE, fluid={"fluid_fraction_in_stress": False}), None, None,
                                "no side walls, phi_f = 1 in the stresses"),
+    "yade-contact": ({"contact": "yade"}, None, None,
+                     "the reference code's contact law (YADE's ViscElMat with en, et = 0, poisson 0.5): k_s = k_n / 2, "
+                     "no tangential dashpot, the normal force clamped at zero"),
+    "yade-contact-seed1": ({"contact": "yade"}, None, 1, "the reference code's contact law, seed 1"),
+    "yade-contact-smooth": ({"contact": "yade", "fluid": {"side_wall_friction": "smooth"}}, None, None,
+                            "the reference code's contact law with the physical smooth-wall law on the fluid"),
+    "yade-contact-laminar": ({"contact": "yade", "fluid": {"side_wall_friction": "laminar"}}, None, None,
+                             "the reference code's contact law with laminar side walls (the least physical wall friction)"),
+    "slip-drop": ({"contact": {"slip_dashpot": "drop"}}, None, None,
+                  "the validation scene's contact law with its tangential dashpot dropped during gross slip (Cundall)"),
+    "no-tangential-dashpot": ({"contact": {"tangential_dashpot": "none"}}, None, None,
+                              "the restitution form without the tangential dashpot (k_s = 2/7 k_n kept)"),
     "none-no-viscous": (_with(_NONE, fluid={"viscous_stress": False}), None, None,
                         "no side walls, no viscous stress (the log-law wall value at the bed face)"),
 }
@@ -121,6 +133,9 @@ def _one(variant: str, run: int, duration: float, length: int, device: str, seed
     seed = seed if own_seed is None else own_seed
     scene = frey2014.frey2014_scene(run, length, seed=seed, device=device)
     changes = {key: dict(value) if isinstance(value, dict) else value for key, value in changes.items()}
+    if changes.get("contact") == "yade":
+        changes["contact"] = {"tangential_stiffness": 0.5 * scene.contact.normal_stiffness, "tangential_dashpot": "none",
+                              "tensile_normal": "clamp"}
     if changes.get("numerics") == "half":
         changes["numerics"] = {"time_step": scene.numerics.time_step / 2}
         changes.setdefault("fluid", {})["update_interval"] = 2 * scene.fluid.update_interval
