@@ -47,7 +47,8 @@ def _with(base: dict, **section_changes) -> dict:
 #: without side-wall friction with one more change, carry the local lifetime too).  Every variant has the
 #: random walk unless it says "walk-off".
 VARIANTS = {
-    "base": ({}, None, None, "the validation scene (sixth session): the reference code's side-wall law on the fluid "
+    "base": ({}, None, None, "the validation scene (ninth session): the reference code's contact law (k_s = k_n / 2, "
+                             "no tangential dashpot, the normal force clamped) and side-wall law on the fluid "
                              "(yade_natural_log), YADE's drag C_D = 0.44 + 24.4/Re, W = 6.5 mm, phi_max = 0.51, "
                              "the grains' random walk with YADE's local lifetime and its spanwise component"),
     "no-spanwise": ({"fluid": {"fluctuation_spanwise": False}}, None, None,
@@ -108,39 +109,63 @@ VARIANTS = {
                            "no side walls, no added mass (the reference model's grains have none)"),
     "none-no-fluid-fraction": (_with(_NONE, fluid={"fluid_fraction_in_stress": False}), None, None,
                                "no side walls, phi_f = 1 in the stresses"),
-    "yade-contact": ({"contact": "yade"}, None, None,
-                     "the reference code's contact law (YADE's ViscElMat with en, et = 0, poisson 0.5): k_s = k_n / 2, "
-                     "no tangential dashpot, the normal force clamped at zero"),
+    # the contact law (docs point 7).  Since the ninth session the validation scene has the reference code's law
+    # (k_s = k_n / 2, no tangential dashpot, the normal force clamped); the variants "yade-contact*" of the eighth
+    # session, which set that law on the old scene, now repeat "base" with their wall law
+    "yade-contact": ({"contact": "yade"}, None, None, "the reference code's contact law (= base since the ninth session)"),
     "yade-contact-seed1": ({"contact": "yade"}, None, 1, "the reference code's contact law, seed 1"),
     "yade-contact-smooth": ({"contact": "yade", "fluid": {"side_wall_friction": "smooth"}}, None, None,
                             "the reference code's contact law with the physical smooth-wall law on the fluid"),
     "yade-contact-laminar": ({"contact": "yade", "fluid": {"side_wall_friction": "laminar"}}, None, None,
                              "the reference code's contact law with laminar side walls (the least physical wall friction)"),
-    "slip-drop": ({"contact": {"slip_dashpot": "drop"}}, None, None,
-                  "the validation scene's contact law with its tangential dashpot dropped during gross slip (Cundall)"),
-    "no-tangential-dashpot": ({"contact": {"tangential_dashpot": "none"}}, None, None,
-                              "the restitution form without the tangential dashpot (k_s = 2/7 k_n kept)"),
+    "yade-full": ({"contact": "yade-third-walls"}, None, None,
+                  "the reference model in full: the reference code's contact law and wall law on the fluid, and the "
+                  "grains' friction on the side walls (mu_w 0.4 as between grains, beta = (W - d)/(3 d))"),
+    "yade-full-laminar": ({"contact": "yade-third-walls", "fluid": {"side_wall_friction": "laminar"}}, None, None,
+                          "the reference contact law, the grains' side-wall friction (beta (W - d)/(3 d)) and laminar "
+                          "side walls on the fluid"),
+    "paper-contact": ({"contact": "paper"}, None, None,
+                      "the validation scene's contact law until the eighth session: k_s = 2/7 k_n, a tangential "
+                      "dashpot with the normal mode's damping ratio kept during gross slip (eq 2), no clamp"),
+    "paper-contact-slip-drop": ({"contact": "paper-drop"}, None, None,
+                                "that law with its tangential dashpot dropped during gross slip (Cundall)"),
     "none-no-viscous": (_with(_NONE, fluid={"viscous_stress": False}), None, None,
                         "no side walls, no viscous stress (the log-law wall value at the bed face)"),
 }
 
 
-def _one(variant: str, run: int, duration: float, length: int, device: str, seed: int) -> dict:
-    from warpflow.validation import frey2014, report
+def variant_scene(variant: str, run: int, length: int, seed: int, device: str = "cpu"):
+    """(scene, L/d, seed) of one variant of one run."""
+    from warpflow.validation import frey2014
 
     changes, own_length, own_seed, _ = VARIANTS[variant]
     length = own_length or length
     seed = seed if own_seed is None else own_seed
     scene = frey2014.frey2014_scene(run, length, seed=seed, device=device)
     changes = {key: dict(value) if isinstance(value, dict) else value for key, value in changes.items()}
-    if changes.get("contact") == "yade":
-        changes["contact"] = {"tangential_stiffness": 0.5 * scene.contact.normal_stiffness, "tangential_dashpot": "none",
+    marker = changes.get("contact")
+    k_n = frey2014.RIGIDITY * frey2014.static_pressure(frey2014.check_run(run).layers) * frey2014.DIAMETER
+    if marker in ("yade", "yade-third-walls"):
+        changes["contact"] = {"tangential_stiffness": float(f"{0.5 * k_n:.6g}"), "tangential_dashpot": "none",
                               "tensile_normal": "clamp"}
+        if marker == "yade-third-walls":
+            changes["contact"].update(side_wall_friction_coefficient=0.4, side_wall_load_fraction=0.5 / 18.0)
+    elif marker in ("paper", "paper-drop"):
+        changes["contact"] = {"tangential_stiffness": float(f"{2.0 / 7.0 * k_n:.6g}"),  # as the old scene rounded it
+                              "tangential_dashpot": "same_ratio", "tensile_normal": "allow",
+                              "slip_dashpot": "drop" if marker == "paper-drop" else "keep"}
     if changes.get("numerics") == "half":
         changes["numerics"] = {"time_step": scene.numerics.time_step / 2}
         changes.setdefault("fluid", {})["update_interval"] = 2 * scene.fluid.update_interval
     if changes:
         scene = scene.replace(**changes)
+    return scene, length, seed
+
+
+def _one(variant: str, run: int, duration: float, length: int, device: str, seed: int) -> dict:
+    from warpflow.validation import report
+
+    scene, length, seed = variant_scene(variant, run, length, seed, device)
     try:
         result = report._case(run, duration, length, seed, device, report.DEFAULT_SAMPLE_INTERVAL,
                               report.DEFAULT_MINIMUM_START, False, scene=scene)

@@ -54,6 +54,14 @@ def test_scene_holds_the_facts(run, surface, layers):
     pressure = 1500.0 * 0.51 * layers * D * 9.81 * math.cos(0.1)
     assert scene.contact.normal_stiffness == pytest.approx(1e4 * pressure * D, rel=1e-5)
     assert scene.contact.friction_coefficient == 0.4
+    # the tangential mode of the reference model's code (YADE's ViscElMat, Poisson ratio 0.5): k_s = k_n / 2, no
+    # tangential dashpot, the normal force clamped at zero
+    assert scene.contact.tangential_stiffness == pytest.approx(0.5 * scene.contact.normal_stiffness, rel=1e-5)
+    assert (scene.contact.tangential_dashpot, scene.contact.tensile_normal) == ("none", "clamp")
+    p_ = scene.particles
+    mass = p_.density * math.pi / 6 * p_.diameter**3
+    resolved = scene.contact.resolved(mass, 0.1 * mass * p_.diameter**2, p_.diameter)
+    assert resolved.tangential_damping == 0.0 and resolved.normal_damping > 0.0
     assert scene.numerics.time_step <= scales.duration_pp / 19.9
 
 

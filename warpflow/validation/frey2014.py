@@ -37,7 +37,10 @@ facts or the model's standard physical values):
 - contact: restitution 0.5 (particle-particle; the single dashpot then gives
   0.62 particle-bed), friction coefficient 0.4, normal stiffness in the rigid
   limit k_n = 1e4 P d with P = (rho_s - rho) phi_max N_layers d g cos(theta)
-  the largest static particle pressure (Maurin et al.), k_s = 2/7 k_n;
+  the largest static particle pressure (Maurin et al.); the tangential mode
+  of the reference model's code (YADE's ViscElMat, en = 0.5, et = 0, Poisson
+  ratio 0.5): k_s = k_n / 2, no tangential dashpot, the normal force clamped
+  at zero (``tangential_dashpot = "none"``, ``tensile_normal = "clamp"``);
 - fluid: Li & Sawamoto's mixing length (kappa = 0.41, phi_max = 0.51), the
   viscous stress, the fluid fraction in the stresses, the side-wall friction
   on the fluid with the reference model's code's law
@@ -87,8 +90,14 @@ RESTITUTION = 0.5
 FRICTION_COEFFICIENT = 0.4
 #: k_n / (P d) of the rigid limit (Roux & Combe 2002, as Maurin et al.)
 RIGIDITY = 1.0e4
-#: k_s / k_n
-STIFFNESS_RATIO = 2.0 / 7.0
+#: k_s / k_n: YADE's ViscElMat with Poisson ratio 0.5, Maurin et al.'s script (until the ninth session 2/7)
+STIFFNESS_RATIO = 0.5
+#: contact.tangential_dashpot and contact.tensile_normal of the reference code's contact law (ViscElMat: the
+#: restitution form damps the normal mode only; the normal force is clamped at zero).  The paper's law (a
+#: tangential dashpot with the normal mode's damping ratio, kept in gross slip) was the default until the ninth
+#: session: its viscous friction in sliding contacts is ten times Coulomb's for these grains (docs, point 7)
+TANGENTIAL_DASHPOT = "none"
+TENSILE_NORMAL = "clamp"
 RICHARDSON_ZAKI = 3.1
 ADDED_MASS = 0.5
 #: dt = t_c / this
@@ -209,7 +218,8 @@ def frey2014_scene(run: int, length_diameters: int = DEFAULT_LENGTH_DIAMETERS, s
                              concentration=concentration, depth=depth)
     k_n = RIGIDITY * static_pressure(facts.layers) * d
     contact = ContactSpec(normal_stiffness=float(f"{k_n:.6g}"), tangential_stiffness=float(f"{STIFFNESS_RATIO * k_n:.6g}"),
-                          restitution=RESTITUTION, friction_coefficient=FRICTION_COEFFICIENT)
+                          restitution=RESTITUTION, friction_coefficient=FRICTION_COEFFICIENT,
+                          tangential_dashpot=TANGENTIAL_DASHPOT, tensile_normal=TENSILE_NORMAL)
     scales = ContactScales.of(particles, contact, WATER_DENSITY)
     dt = float(f"{scales.duration_pp / DT_FRACTION:.3g}")
     interval = max(1, int(round(FLUID_INTERVAL / dt)))
