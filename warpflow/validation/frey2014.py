@@ -45,7 +45,8 @@ facts or the model's standard physical values):
   viscous stress, the fluid fraction in the stresses, the side-wall friction
   on the fluid with the reference model's code's law
   (``side_wall_friction = "yade_natural_log"``, below laminar; the physical
-  smooth-wall law ``"smooth"`` freezes the bed, docs/validation-frey2014.md),
+  laws ``"laminar"`` and ``"smooth"`` bracket the measured transport,
+  docs/validation-frey2014.md),
   the volume fraction over W = 6.5 mm, the drag of the reference model's code
   (YADE's HydroForceEngine, which calls it Dallavalle's: C_D = 0.44 + 24.4/Re,
   ``drag_law = "dallavalle_linear"``) with Richardson-Zaki hindrance
