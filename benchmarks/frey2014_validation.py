@@ -124,6 +124,9 @@ VARIANTS = {
     "yade-full-laminar": ({"contact": "yade-third-walls", "fluid": {"side_wall_friction": "laminar"}}, None, None,
                           "the reference contact law, the grains' side-wall friction (beta (W - d)/(3 d)) and laminar "
                           "side walls on the fluid"),
+    "yade-full-half-beta": ({"contact": "yade-sixth-walls"}, None, None,
+                            "the reference model with the grains' side-wall friction at half the mean-offset load "
+                            "fraction, beta = (W - d)/(6 d): a sensitivity of the bed's creep to beta"),
     "paper-contact": ({"contact": "paper"}, None, None,
                       "the validation scene's contact law until the eighth session: k_s = 2/7 k_n, a tangential "
                       "dashpot with the normal mode's damping ratio kept during gross slip (eq 2), no clamp"),
@@ -145,11 +148,13 @@ def variant_scene(variant: str, run: int, length: int, seed: int, device: str = 
     changes = {key: dict(value) if isinstance(value, dict) else value for key, value in changes.items()}
     marker = changes.get("contact")
     k_n = frey2014.RIGIDITY * frey2014.static_pressure(frey2014.check_run(run).layers) * frey2014.DIAMETER
-    if marker in ("yade", "yade-third-walls"):
+    if marker in ("yade", "yade-third-walls", "yade-sixth-walls"):
         changes["contact"] = {"tangential_stiffness": float(f"{0.5 * k_n:.6g}"), "tangential_dashpot": "none",
                               "tensile_normal": "clamp"}
         if marker == "yade-third-walls":
             changes["contact"].update(side_wall_friction_coefficient=0.4, side_wall_load_fraction=0.5 / 18.0)
+        elif marker == "yade-sixth-walls":
+            changes["contact"].update(side_wall_friction_coefficient=0.4, side_wall_load_fraction=0.5 / 36.0)
     elif marker in ("paper", "paper-drop"):
         changes["contact"] = {"tangential_stiffness": float(f"{2.0 / 7.0 * k_n:.6g}"),  # as the old scene rounded it
                               "tangential_dashpot": "same_ratio", "tensile_normal": "allow",
