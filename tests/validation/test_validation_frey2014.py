@@ -393,3 +393,26 @@ def test_validation_with_two_realisations_reports_their_mean(tmp_path):
     assert both.qs_star_err == pytest.approx(abs(each[0]["qs_star"] - one.qs_star) / 2, rel=1e-9)
     with pytest.raises(ValueError, match="realisations = 0"):
         validate_frey2014(out=tmp_path / "x", realisations=0, **kwargs)
+
+
+def test_the_benchmark_variants_rebuild_the_contact_laws_they_name():
+    """benchmarks/frey2014_validation.py: "yade-contact" is the validation scene (its law since the ninth session),
+    "paper-contact" the scene's law until then (k_s = 2/7 k_n as the scene rounded it, the same-ratio tangential
+    dashpot kept in gross slip, no clamp), "yade-full" adds the grains' side-wall friction at (W - d)/(3 d)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    import frey2014_validation as variants
+
+    for run in (6, 14, 20):
+        scene = frey2014.frey2014_scene(run, 60)
+        assert variants.variant_scene("yade-contact", run, 60, 0)[0] == scene
+        paper = variants.variant_scene("paper-contact", run, 60, 0)[0].contact
+        k_n = frey2014.RIGIDITY * frey2014.static_pressure(frey2014.check_run(run).layers) * D
+        assert paper.tangential_stiffness == float(f"{2.0 / 7.0 * k_n:.6g}")
+        assert (paper.tangential_dashpot, paper.slip_dashpot, paper.tensile_normal) == ("same_ratio", "keep", "allow")
+        assert paper.normal_stiffness == scene.contact.normal_stiffness
+        full = variants.variant_scene("yade-full", run, 60, 0)[0].contact
+        assert (full.side_wall_friction_coefficient, full.side_wall_load_fraction) == (0.4, pytest.approx(0.5 / 18.0))
+        assert variants.variant_scene("paper-contact-slip-drop", run, 60, 0)[0].contact.slip_dashpot == "drop"
