@@ -137,6 +137,10 @@ VARIANTS = {
 }
 
 
+#: the reference code's contact law (marker -> the grains' side-wall load fraction beta with mu_w = 0.4; 0: none)
+_YADE_WALL_LOAD = {"yade": 0.0, "yade-third-walls": 0.5 / 18.0, "yade-sixth-walls": 0.5 / 36.0}
+
+
 def variant_scene(variant: str, run: int, length: int, seed: int, device: str = "cpu"):
     """(scene, L/d, seed) of one variant of one run."""
     from warpflow.validation import frey2014
@@ -146,15 +150,13 @@ def variant_scene(variant: str, run: int, length: int, seed: int, device: str = 
     seed = seed if own_seed is None else own_seed
     scene = frey2014.frey2014_scene(run, length, seed=seed, device=device)
     changes = {key: dict(value) if isinstance(value, dict) else value for key, value in changes.items()}
-    marker = changes.get("contact")
+    marker = changes.get("contact") if isinstance(changes.get("contact"), str) else None
     k_n = frey2014.RIGIDITY * frey2014.static_pressure(frey2014.check_run(run).layers) * frey2014.DIAMETER
-    if marker in ("yade", "yade-third-walls", "yade-sixth-walls"):
+    if marker in _YADE_WALL_LOAD:
         changes["contact"] = {"tangential_stiffness": float(f"{0.5 * k_n:.6g}"), "tangential_dashpot": "none",
                               "tensile_normal": "clamp"}
-        if marker == "yade-third-walls":
-            changes["contact"].update(side_wall_friction_coefficient=0.4, side_wall_load_fraction=0.5 / 18.0)
-        elif marker == "yade-sixth-walls":
-            changes["contact"].update(side_wall_friction_coefficient=0.4, side_wall_load_fraction=0.5 / 36.0)
+        if _YADE_WALL_LOAD[marker] > 0.0:
+            changes["contact"].update(side_wall_friction_coefficient=0.4, side_wall_load_fraction=_YADE_WALL_LOAD[marker])
     elif marker in ("paper", "paper-drop"):
         changes["contact"] = {"tangential_stiffness": float(f"{2.0 / 7.0 * k_n:.6g}"),  # as the old scene rounded it
                               "tangential_dashpot": "same_ratio", "tensile_normal": "allow",

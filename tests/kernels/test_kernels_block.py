@@ -61,30 +61,10 @@ def test_an_ensembles_block_chunk_on_one_cpu_thread_is_a_launch_per_substep():
     assert np.abs(block.state.velocities.numpy()).max() > 0.0 and block.state.contact_count.numpy().sum() > 0
 
 
-def _nvrtc_compiles(kernel) -> bool:
-    import tempfile
-
-    import warp as wp
-
-    with tempfile.TemporaryDirectory() as folder:
-        wp.compile_aot_module(kernel.module, arch=90, module_dir=folder)
-    return True
-
-
-def test_the_grid_barrier_compiles_for_cuda_with_nvrtc():
+def test_the_grid_barrier_compiles_for_cuda_with_nvrtc(nvrtc):
     """sm_90 code of the chunk kernel, one scene and a batched ensemble with every record (the barrier's native
     snippet is CUDA C++ that only a GPU run executes; this checks it compiles).  Skips where Warp has no NVRTC."""
-    import warp as wp
-
-    @wp.kernel(enable_backward=False, module="unique")
-    def probe(a: wp.array(dtype=float)):
-        a[wp.tid()] = 1.0
-
-    try:
-        _nvrtc_compiles(probe)
-    except Exception as error:  # no NVRTC in this Warp build: nothing to check here
-        pytest.skip(f"Warp cannot compile CUDA here: {error}")
     for options in (dict(slot_major=True), dict(slot_major=True, batched=True, with_fluid=True, drag_law="dallavalle_linear",
                                                   hindrance=True, record_forces=True, record_collisions=True)):
         kernel = make_step_kernel(wp.float64, block_chunk=128, **options)
-        assert "dem_block_chunk" in kernel.key and _nvrtc_compiles(kernel)
+        assert "dem_block_chunk" in kernel.key and nvrtc(kernel.module)

@@ -8,8 +8,6 @@ layout), the neighbour lists, the layer moments.  Which options a scene compiles
 build has no NVRTC.
 """
 
-import tempfile
-
 import pytest
 import warp as wp
 
@@ -24,43 +22,26 @@ EVERY_OPTION = dict(keep_slip_dashpot=True, interpolated_contact_timing=True, cl
                     spanwise_fluctuations=True, side_wall_friction=True)
 
 
-def _compile(module) -> None:
-    with tempfile.TemporaryDirectory() as folder:
-        wp.compile_aot_module(module, arch=90, module_dir=folder)
-
-
-@pytest.fixture(scope="module")
-def nvrtc():
-    @wp.kernel(enable_backward=False, module="unique")
-    def probe(a: wp.array(dtype=float)):
-        a[wp.tid()] = 1.0
-
-    try:
-        _compile(probe.module)
-    except Exception as error:  # no NVRTC in this Warp build
-        pytest.skip(f"Warp cannot compile CUDA here: {error}")
-
-
 @pytest.mark.parametrize("scalar", [wp.float64, wp.float32], ids=["float64", "float32"])
 @pytest.mark.parametrize("batched", [False, True], ids=["scene", "ensemble"])
 def test_the_substep_with_every_option_compiles_for_cuda(nvrtc, scalar, batched):
     kernel = make_step_kernel(scalar, slot_major=True, batched=batched, **EVERY_OPTION)
-    _compile(kernel.module)
+    nvrtc(kernel.module)
     # and the other branch of each two-way option (the dashpot dropped in slip, the drag law without Re)
     other = make_step_kernel(scalar, slot_major=True, batched=batched, **{**EVERY_OPTION, "keep_slip_dashpot": False,
                                                                            "drag_law": "constant", "dry_above_surface": False})
     assert other.module is not kernel.module
-    _compile(other.module)
+    nvrtc(other.module)
 
 
 @pytest.mark.parametrize("scalar", [wp.float64, wp.float32], ids=["float64", "float32"])
 def test_the_neighbour_lists_compile_for_cuda(nvrtc, scalar):
     for kernels in (make_neighbour_kernels(scalar, slot_major=True), make_batched_neighbour_kernels(scalar, slot_major=True)):
         for kernel in kernels:
-            _compile(kernel.module)
+            nvrtc(kernel.module)
 
 
 def test_the_layer_moments_compile_for_cuda(nvrtc):
-    _compile(layer_kernels.max_particle_speed.module)
+    nvrtc(layer_kernels.max_particle_speed.module)
     for vec2 in (wp.vec2d, wp.vec2f):
-        _compile(layer_kernels.batched_layer_kernel(vec2).module)
+        nvrtc(layer_kernels.batched_layer_kernel(vec2).module)
