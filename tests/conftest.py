@@ -1,4 +1,5 @@
 import os
+import tempfile
 
 import pytest
 
@@ -73,3 +74,31 @@ def sigint_raises():
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     yield
     signal.signal(signal.SIGINT, previous)
+
+
+# CUDA compilation with NVRTC for sm_90, on a machine without a GPU (the kernel tests)
+
+
+def compile_for_sm90(module) -> bool:
+    """Warp's CUDA C++ of ``module`` compiled by NVRTC for sm_90 into a scratch folder (raises if it fails)."""
+    import warp as wp
+
+    with tempfile.TemporaryDirectory() as folder:
+        wp.compile_aot_module(module, arch=90, module_dir=folder)
+    return True
+
+
+@pytest.fixture(scope="session")
+def nvrtc():
+    """:func:`compile_for_sm90`; skips the test where this Warp build cannot compile CUDA (no NVRTC)."""
+    import warp as wp
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def probe(a: wp.array(dtype=float)):
+        a[wp.tid()] = 1.0
+
+    try:
+        compile_for_sm90(probe.module)
+    except Exception as error:
+        pytest.skip(f"Warp cannot compile CUDA here: {error}")
+    return compile_for_sm90
