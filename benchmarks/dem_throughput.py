@@ -18,6 +18,7 @@ table's last line is ``particle_steps_per_s <value for the last size>``.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import math
 import platform
 import subprocess
@@ -137,6 +138,9 @@ def add_block_chunk_arguments(parser) -> None:
                         help="its most blocks (warpflow.stepper.BLOCK_CHUNK_MAX_BLOCKS; 0: the SM count; 1: one block)")
     parser.add_argument("--launch-block-dim", type=int, default=None, metavar="T",
                         help="CUDA threads per block of a launch per substep (warpflow.stepper.LAUNCH_BLOCK_DIM; 0: Warp's 256)")
+    parser.add_argument("--max-registers", type=int, default=None, metavar="R",
+                        help="CUDA registers a thread of the launch-per-substep kernel (warpflow.stepper.CUDA_MAX_REGISTERS; "
+                             "0: the compiler's choice)")
 
 
 def apply_block_chunk(args):
@@ -144,7 +148,8 @@ def apply_block_chunk(args):
     import warpflow.stepper as stepper_module
 
     for flag, name in ((args.block_chunk, "BLOCK_CHUNK_MAX_PARTICLES"), (args.block_threads, "BLOCK_CHUNK_THREADS"),
-                       (args.max_blocks, "BLOCK_CHUNK_MAX_BLOCKS"), (args.launch_block_dim, "LAUNCH_BLOCK_DIM")):
+                       (args.max_blocks, "BLOCK_CHUNK_MAX_BLOCKS"), (args.launch_block_dim, "LAUNCH_BLOCK_DIM"),
+                       (args.max_registers, "CUDA_MAX_REGISTERS")):
         if flag is not None:
             setattr(stepper_module, name, flag)
     return stepper_module
@@ -153,7 +158,7 @@ def apply_block_chunk(args):
 def block_chunk_note(stepper_module) -> str:
     return (f"block chunk up to: {stepper_module.BLOCK_CHUNK_MAX_PARTICLES} particles ({stepper_module.BLOCK_CHUNK_THREADS} "
             f"threads a block, at most {stepper_module.BLOCK_CHUNK_MAX_BLOCKS or 'SM count'} blocks); "
-            f"launch block_dim {stepper_module.LAUNCH_BLOCK_DIM or 256}")
+            f"launch block_dim {stepper_module.LAUNCH_BLOCK_DIM or 256}, registers {stepper_module.CUDA_MAX_REGISTERS or 'auto'}")
 
 
 def measure(scene: Scene, steps: int, device: str, warmup: int = 200, check_stability: bool = True) -> dict:
@@ -181,6 +186,9 @@ def measure(scene: Scene, steps: int, device: str, warmup: int = 200, check_stab
         "mean_u": float(sim.velocities()[:, 0].mean()) if n else 0.0,
         "launch": (f"{sim.stepper.chunk_blocks}x{sim.stepper.block_threads}" if sim.stepper.block_chunk else "per step"),
         "us_per_step": 1e6 * wall / steps,
+        # the end state's bits (positions, velocities, spins): equal digests, the same numbers bit for bit
+        "digest": hashlib.sha1(b"".join(np.ascontiguousarray(a).tobytes() for a in (
+            sim.state.positions.numpy(), sim.state.velocities.numpy(), sim.state.spins.numpy()))).hexdigest()[:10],
     }
 
 
@@ -237,7 +245,7 @@ def main(argv=None) -> int:
         cases = [(f"dense {n}", dense_layer(n, time_step=args.dt, **numerics)) for n in sizes]
     print(header(args.device, args.precision) + f"  cpu_threads: {args.cpu_threads or 'auto'}  chunk_steps: {args.chunk_steps}  stability check: {'off' if args.no_stability_check else 'on'}"
           f"  {block_chunk_note(stepper_module)}")
-    print(f"{'case':<16} {'mobile':>9} {'bed':>7} {'steps':>7} {'wall_s':>8} {'rebuilds':>8} {'Z':>5} {'<u> m/s':>8} {'particle_steps/s':>17} {'us/step':>8} {'launch':>9}")
+    print(f"{'case':<16} {'mobile':>9} {'bed':>7} {'steps':>7} {'wall_s':>8} {'rebuilds':>8} {'Z':>5} {'<u> m/s':>8} {'particle_steps/s':>17} {'us/step':>8} {'launch':>9} {'digest':>10}")
     last = 0.0
     for name, scene in cases:
         n = len(scene.particle_positions())
@@ -245,7 +253,7 @@ def main(argv=None) -> int:
         steps = args.steps or max(200, int(target / max(n, 1)))
         r = measure(scene, steps, args.device, check_stability=not args.no_stability_check)
         last = r["rate"]
-        print(f"{name:<16} {r['mobile']:>9} {r['bed']:>7} {r['steps']:>7} {r['wall_s']:>8.3f} {r['rebuilds']:>8} {r['contacts']:>5.2f} {r['mean_u']:>8.3f} {r['rate']:>17.4g} {r['us_per_step']:>8.2f} {r['launch']:>9}", flush=True)
+        print(f"{name:<16} {r['mobile']:>9} {r['bed']:>7} {r['steps']:>7} {r['wall_s']:>8.3f} {r['rebuilds']:>8} {r['contacts']:>5.2f} {r['mean_u']:>8.3f} {r['rate']:>17.4g} {r['us_per_step']:>8.2f} {r['launch']:>9} {r['digest']:>10}", flush=True)
     print(f"particle_steps_per_s {last:.4g}")
     return 0
 

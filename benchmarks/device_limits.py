@@ -38,6 +38,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import warp as wp  # noqa: E402  (module level: the barrier kernel's annotations are evaluated in these globals)
+
 from dem_throughput import add_block_chunk_arguments, apply_block_chunk, block_chunk_note, dense_layer, header, measure  # noqa: E402
 
 

@@ -176,6 +176,7 @@ def make_step_kernel(
     side_wall_friction: bool = False,
     team: bool = False,
     block_chunk: int = 0,
+    cuda_max_registers: int = 0,
 ):
     """The fused substep kernel for one set of compile-time options.
 
@@ -231,6 +232,9 @@ def make_step_kernel(
             (:func:`warpflow.kernels.block.make_block_chunk_kernel`): all the
             chunk's substeps in one launch, a grid barrier between them (one
             scene or a batched ensemble; CUDA).
+        cuda_max_registers: if > 0, the launch-per-substep kernel is compiled
+            with at most this many registers a thread (``__maxnreg__``): more
+            resident warps, the same arithmetic (CUDA; the CPU ignores it).
 
     Returns:
         The ``wp.kernel`` ``dem_substep(src, dst, lists, constants, fluid,
@@ -523,7 +527,8 @@ def make_step_kernel(
     if block_chunk:
         return make_block_chunk_kernel(types, block_substep, block_chunk)
 
-    @wp.kernel(enable_backward=False, module="unique", module_options={"optimization_level": 3})
+    @wp.kernel(enable_backward=False, module="unique", module_options={"optimization_level": 3},
+               cuda_max_registers=cuda_max_registers or None)
     def dem_substep(
         src: Buffers,
         dst: Buffers,

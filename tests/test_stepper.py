@@ -152,14 +152,16 @@ def test_block_chunks_match_a_launch_per_substep_on_cuda(scene, shape, monkeypat
 
 
 @requires_cuda
-def test_a_launch_per_substep_of_any_block_dim_gives_the_same_bits_on_cuda(monkeypatch):
-    """LAUNCH_BLOCK_DIM spreads the threads of a launch over more or fewer blocks: the same numbers."""
+@pytest.mark.parametrize("knob, value", [("LAUNCH_BLOCK_DIM", 32), ("CUDA_MAX_REGISTERS", 40)], ids=["block_dim", "register_cap"])
+def test_the_launch_knobs_give_the_same_bits_on_cuda(knob, value, monkeypatch):
+    """LAUNCH_BLOCK_DIM spreads a launch's threads over more or fewer blocks, CUDA_MAX_REGISTERS moves values
+    between registers and spills: neither changes the arithmetic, so the same numbers."""
     import warpflow.stepper as stepper_module
 
     base = WET.replace(domain={"length": 0.5}, output={"forces": True})
     runs = []
-    for block_dim in (0, 32):
-        monkeypatch.setattr(stepper_module, "LAUNCH_BLOCK_DIM", block_dim)
+    for setting in (0, value):
+        monkeypatch.setattr(stepper_module, knob, setting)
         runs.append(_team_run(base, 1, 3000, "cuda:0")[0])
     _assert_same(*runs)
 

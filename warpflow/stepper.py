@@ -48,6 +48,9 @@ BLOCK_CHUNK_MAX_BLOCKS = 0
 #: CUDA threads per block of a launch per substep (0: Warp's default, 256); fewer spread a small scene's
 #: threads over more SMs (the same bits either way)
 LAUNCH_BLOCK_DIM = 0
+#: CUDA registers a thread of the launch-per-substep kernel may use (0: the compiler's choice, ~100 in float64,
+#: which holds a 256-thread block's SM to 16 resident warps); a cap raises occupancy, the same bits either way
+CUDA_MAX_REGISTERS = 0
 
 #: a team's chunks are timed (wall per substep; not a chunk that compiled or captured its launches); every
 #: PROBE_EVERY chunks one runs the other way (one thread instead of the team, or the team again), and the next
@@ -332,7 +335,8 @@ class Stepper:
             spanwise_fluctuations=bool(fl and fl.turbulent_fluctuations != "none" and fl.drag_law != "none"
                                        and fl.fluctuation_spanwise),
         )
-        self.kernel = make_step_kernel(**self._kernel_options, team=size > 1, block_chunk=self.block_threads)
+        self.kernel = make_step_kernel(**self._kernel_options, team=size > 1, block_chunk=self.block_threads,
+                                       cuda_max_registers=CUDA_MAX_REGISTERS if model.device.is_cuda else 0)
         self._solo_kernel = None  # a team's one-thread kernel, built at the first probe (the same bits)
         self._times = {True: collections.deque(maxlen=PROBE_KEEP), False: collections.deque(maxlen=PROBE_KEEP)}
         self._since_probe = 0

@@ -8,6 +8,8 @@ layout), the neighbour lists, the layer moments.  Which options a scene compiles
 build has no NVRTC.
 """
 
+import re
+
 import pytest
 import warp as wp
 
@@ -45,3 +47,18 @@ def test_the_layer_moments_compile_for_cuda(nvrtc):
     nvrtc(layer_kernels.max_particle_speed.module)
     for vec2 in (wp.vec2d, wp.vec2f):
         nvrtc(layer_kernels.batched_layer_kernel(vec2).module)
+
+
+def test_a_register_cap_reaches_the_cuda_code_and_compiles(nvrtc, tmp_path):
+    """``cuda_max_registers`` becomes ``__maxnreg__`` (Warp's ``WP_MAXNREG``) on the substep's CUDA entry point, and
+    NVRTC accepts it; without it no cap is written (the compiler's choice)."""
+    capped = make_step_kernel(wp.float64, slot_major=True, cuda_max_registers=64)
+    uncapped = make_step_kernel(wp.float64, slot_major=True)
+    nvrtc(capped.module)
+    sources = {}
+    for name, kernel in (("capped", capped), ("uncapped", uncapped)):
+        folder = tmp_path / name
+        wp.compile_aot_module(kernel.module, arch=90, module_dir=str(folder))
+        sources[name] = "".join(p.read_text() for p in folder.rglob("*.cu"))
+    assert re.findall(r"WP_MAXNREG\(\d+\)", sources["capped"]) == ["WP_MAXNREG(64)"]
+    assert re.findall(r"WP_MAXNREG\(\d+\)", sources["uncapped"]) == []

@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# The GPU measurements of issues 12 and 14 in sections that fit one call of the lent machine (600 s each).
+#   bash benchmarks/gpu_session.sh SECTION [OUTDIR]
+# Each benchmark runs under its own timeout; its table goes to OUTDIR/SECTION.log.
+set -u
+section=$1; out=${2:-${OUT:-/tmp}}; log=$out/$section.log
+export PYTHONUNBUFFERED=1
+b() { local t=$1; shift; echo "### $(date -u +%H:%M:%S) timeout $t: $*" | tee -a "$log"; timeout "$t" "$@" 2>&1 | grep -v "^Module \|^Warp \|^   CUDA\|^     \"cuda\|^   Devices\|^     \"cpu\|^   Kernel cache" | tee -a "$log"; echo "### rc ${PIPESTATUS[0]}" | tee -a "$log"; }
+nvidia-smi --query-gpu=name,driver_version,clocks.max.sm,memory.total --format=csv,noheader | tee -a "$log"
+case $section in
+  dem)   # issue 14: one scene, float64 and float32, a launch per substep against the block chunk
+    b 170 python3 benchmarks/dem_throughput.py --device cuda --n 1000 10000 100000 4000000
+    b 60  python3 benchmarks/dem_throughput.py --device cuda --n 1000 10000 --block-chunk 100000
+    b 40  python3 benchmarks/dem_throughput.py --device cuda --n 1000 --block-chunk 100000 --block-threads 32
+    b 40  python3 benchmarks/dem_throughput.py --device cuda --n 1000 10000 --launch-block-dim 64
+    b 90  python3 benchmarks/device_limits.py --device cuda --n 1000 100000 4000000
+    b 90  python3 benchmarks/dem_throughput.py --device cuda --precision float32 --n 1000 4000000
+    ;;
+  ens)   # issue 12: 64 paper scenes in one ensemble, the sweep's chunk length, the paper scene's wall per simulated s
+    b 200 python3 benchmarks/ensemble_throughput.py --device cuda:0 --scenes 64 --steps 4000
+    b 60  python3 benchmarks/ensemble_throughput.py --device cuda:0 --scenes 64 --steps 4000 --no-sequential --block-chunk 100000
+    b 200 python3 benchmarks/sweep_ensemble.py --device cuda:0 --duration 0.1 --chunk-steps 20 50 100
+    b 80  python3 benchmarks/preset_speed.py --device cuda:0 --preset paper-tau1.0 --duration 0.5
+    ;;
+  regs)  # issue 14: the register cap of the launch per substep (occupancy), its bits against the uncapped kernel
+    for r in 0 80 64 48; do
+      b 70 python3 benchmarks/dem_throughput.py --device cuda --n 1000 100000 4000000 --max-registers $r
+    done
+    b 60 python3 benchmarks/dem_throughput.py --device cuda --n 1000 100000 4000000 --max-registers 64 --launch-block-dim 128
+    b 50 python3 benchmarks/dem_throughput.py --device cuda --precision float32 --n 1000 4000000 --max-registers 64
+    b 60 python3 benchmarks/ensemble_throughput.py --device cuda:0 --scenes 64 --steps 4000 --no-sequential --max-registers 64
+    b 90 python3 -m pytest -q -p no:cacheprovider tests/test_stepper.py -k "launch_knobs"
+    b 60 ncu -k regex:dem_substep --launch-skip 250 --launch-count 1 --section LaunchStats --section Occupancy python3 benchmarks/ncu_substep.py 100000 --max-registers 64
+    ;;
+  tests) # the CUDA paths of the suite (CPU against CUDA)
+    b 400 python3 -m pytest -q -x -k "cuda" -p no:cacheprovider tests --deselect tests/test_kill_resume.py
+    ;;
+  team)  # issue 14: the CPU team on this host's cores
+    for n in 10000 100000 1000000; do
+      for t in 1 4 8 16; do b 60 python3 benchmarks/dem_throughput.py --n $n --cpu-threads $t; done
+    done
+    ;;
+esac
