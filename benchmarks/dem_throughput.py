@@ -140,7 +140,7 @@ def add_block_chunk_arguments(parser) -> None:
                         help="CUDA threads per block of a launch per substep (warpflow.stepper.LAUNCH_BLOCK_DIM; 0: Warp's 256)")
     parser.add_argument("--max-registers", type=int, default=None, metavar="R",
                         help="CUDA registers a thread of the launch-per-substep kernel (warpflow.stepper.CUDA_MAX_REGISTERS; "
-                             "0: the compiler's choice)")
+                             "0: the compiler's choice; default: the package's rule, warpflow.stepper.register_cap)")
 
 
 def apply_block_chunk(args):
@@ -158,7 +158,7 @@ def apply_block_chunk(args):
 def block_chunk_note(stepper_module) -> str:
     return (f"block chunk up to: {stepper_module.BLOCK_CHUNK_MAX_PARTICLES} particles ({stepper_module.BLOCK_CHUNK_THREADS} "
             f"threads a block, at most {stepper_module.BLOCK_CHUNK_MAX_BLOCKS or 'SM count'} blocks); "
-            f"launch block_dim {stepper_module.LAUNCH_BLOCK_DIM or 256}, registers {stepper_module.CUDA_MAX_REGISTERS or 'auto'}")
+            f"launch block_dim {stepper_module.LAUNCH_BLOCK_DIM or 256}, registers {'auto' if stepper_module.CUDA_MAX_REGISTERS is None else stepper_module.CUDA_MAX_REGISTERS or 'uncapped'}")
 
 
 def measure(scene: Scene, steps: int, device: str, warmup: int = 200, check_stability: bool = True) -> dict:

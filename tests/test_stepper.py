@@ -6,6 +6,7 @@ The barrier and the atomics themselves: tests/kernels/test_kernels_team.py."""
 
 import numpy as np
 import pytest
+import warp as wp
 
 from conftest import requires_cuda
 from warpflow.scene import DomainSpec, FluidSpec, NumericsSpec, ParticleSpec, Scene
@@ -231,3 +232,27 @@ def test_block_chunk_shape(units, sm_count, threads, max_blocks, expected):
     blocks, per_block = block_chunk_shape(units, sm_count, threads, max_blocks)
     assert (blocks, per_block) == expected
     assert blocks * per_block >= units or per_block == 1024 and blocks <= max(1, max_blocks or sm_count)
+
+
+@pytest.mark.parametrize("device, scalar, mobile, setting, expected", [
+    ("cuda", "float64", 1000, None, 0),          # one wave: uncapped (the cap loses 3-4 % there)
+    ("cuda", "float64", 45469, None, 0),         # the 64-scene ensemble: still one wave of 132 x 512
+    ("cuda", "float64", 132 * 512, None, 0),     # exactly the SMs' uncapped threads
+    ("cuda", "float64", 132 * 512 + 1, None, 80),  # more than one wave: the cap
+    ("cuda", "float64", 4_000_000, None, 80),
+    ("cuda", "float32", 4_000_000, None, 0),     # float32 under a cap: not measured, left alone
+    ("cuda", "float64", 4_000_000, 0, 0),        # 0: never
+    ("cuda", "float64", 1000, 64, 64),           # N: always
+    ("cpu", "float64", 4_000_000, 64, 0),        # the CPU has no registers to cap
+])
+def test_register_cap(device, scalar, mobile, setting, expected, monkeypatch):
+    """The CUDA register cap of the launch per substep: by default only where the uncapped launch needs more than
+    one wave (warpflow.stepper.register_cap; the thresholds measured on an H100, benchmarks/RESULTS.md)."""
+    from types import SimpleNamespace
+
+    import warpflow.stepper as stepper_module
+
+    monkeypatch.setattr(stepper_module, "CUDA_MAX_REGISTERS", setting)
+    model = SimpleNamespace(device=SimpleNamespace(is_cuda=device == "cuda", sm_count=132 if device == "cuda" else 0),
+                            scalar=getattr(wp, scalar), mobile_count=mobile)
+    assert stepper_module.register_cap(model) == expected

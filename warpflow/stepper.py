@@ -33,7 +33,7 @@ from warpflow.kernels.block import MAX_THREADS as BLOCK_MAX_THREADS
 from warpflow.kernels.substep import make_step_kernel
 from warpflow.kernels.team import DONE, LEFT, PARKED, RECALLED, STARTING, STRIDE, post_chunk, recall_members
 
-__all__ = ["Stepper", "CpuTeam", "AUTO_THREADS_MIN_PARTICLES", "BLOCK_CHUNK_MAX_PARTICLES", "block_chunk_shape", "team_size"]
+__all__ = ["Stepper", "CpuTeam", "AUTO_THREADS_MIN_PARTICLES", "BLOCK_CHUNK_MAX_PARTICLES", "block_chunk_shape", "register_cap", "team_size"]
 
 #: numerics.cpu_threads = 0 uses every core from this many particles on
 AUTO_THREADS_MIN_PARTICLES = 4096
@@ -48,9 +48,15 @@ BLOCK_CHUNK_MAX_BLOCKS = 0
 #: CUDA threads per block of a launch per substep (0: Warp's default, 256); fewer spread a small scene's
 #: threads over more SMs (the same bits either way)
 LAUNCH_BLOCK_DIM = 0
-#: CUDA registers a thread of the launch-per-substep kernel may use (0: the compiler's choice, ~100 in float64,
-#: which holds a 256-thread block's SM to 16 resident warps); a cap raises occupancy, the same bits either way
-CUDA_MAX_REGISTERS = 0
+#: CUDA registers a thread of the launch-per-substep kernel may use: None (default) the rule of
+#: :func:`register_cap`, 0 the compiler's choice always, N a cap of N always (the same bits either way)
+CUDA_MAX_REGISTERS: int | None = None
+#: the rule's cap, and the threads an SM holds of the uncapped float64 kernel (102 registers a thread: two blocks
+#: of 256); measured on an H100 (benchmarks/RESULTS.md, tenth session): 80 gains 18-37 % from 8e4 to 4e6
+#: particles, where the uncapped launch needs more than one wave, and loses 3-4 % below (1e3 to 6e4, and the
+#: 64-scene ensemble of 45 469)
+CUDA_REGISTER_CAP = 80
+UNCAPPED_RESIDENT_THREADS = 512
 
 #: a team's chunks are timed (wall per substep; not a chunk that compiled or captured its launches); every
 #: PROBE_EVERY chunks one runs the other way (one thread instead of the team, or the team again), and the next
@@ -85,6 +91,22 @@ def block_chunk_shape(units: int, sm_count: int, threads: int | None = None, max
     blocks = max(1, min(limit, -(-units // threads)))
     per_block = -(-units // blocks)
     return blocks, min(BLOCK_MAX_THREADS, 32 * (-(-per_block // 32)))
+
+
+def register_cap(model) -> int:
+    """Registers a thread of the CUDA launch per substep (0: the compiler's choice; :data:`CUDA_MAX_REGISTERS`).
+
+    By default float64 scenes (and ensembles) whose mobile particles outnumber the threads the SMs hold of the
+    uncapped kernel (:data:`UNCAPPED_RESIDENT_THREADS` a SM) get :data:`CUDA_REGISTER_CAP`: more resident warps
+    hide the loads' latency once the launch needs more than one wave; smaller launches run faster uncapped.
+    """
+    if not model.device.is_cuda:
+        return 0
+    if CUDA_MAX_REGISTERS is not None:
+        return CUDA_MAX_REGISTERS
+    if model.scalar != wp.float64:
+        return 0  # float32 under a cap: not measured
+    return CUDA_REGISTER_CAP if model.mobile_count > UNCAPPED_RESIDENT_THREADS * model.device.sm_count else 0
 
 
 def team_size(scene, model) -> int:
@@ -336,7 +358,7 @@ class Stepper:
                                        and fl.fluctuation_spanwise),
         )
         self.kernel = make_step_kernel(**self._kernel_options, team=size > 1, block_chunk=self.block_threads,
-                                       cuda_max_registers=CUDA_MAX_REGISTERS if model.device.is_cuda else 0)
+                                       cuda_max_registers=register_cap(model))
         self._solo_kernel = None  # a team's one-thread kernel, built at the first probe (the same bits)
         self._times = {True: collections.deque(maxlen=PROBE_KEEP), False: collections.deque(maxlen=PROBE_KEEP)}
         self._since_probe = 0

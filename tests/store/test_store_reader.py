@@ -78,3 +78,30 @@ def test_not_recorded_says_what_records_it(tmp_path):
 def test_committed_length():
     assert committed_length([]) == 0
     assert committed_length([np.zeros(5), np.zeros((3, 2)), np.zeros(4)]) == 3
+
+
+def test_a_half_written_checkpoint_slot_is_left_out_of_the_store_and_rewritten(tmp_path):
+    """A run killed while it wrote its free checkpoint slot leaves a folder that is no zarr node yet (what
+    tests/test_kill_resume.py's kills produced): the store opens without zarr's "not recognized" warning and
+    without checkpoint arrays, the complete slot still reads, and the next checkpoint replaces the folder."""
+    import warnings
+
+    from warpflow.store.checkpoints import read_checkpoint, write_checkpoint
+
+    _, writer = write_fake(tmp_path / "run.zarr", outputs=3)
+    root = zarr.open_group(str(writer.path), mode="r+", use_consolidated=False)  # as the writer opens it
+    first = write_checkpoint(root, {"positions": np.arange(6.0).reshape(3, 2)}, {"step": 30})
+    assert first == "checkpoint/a"
+    orphan = writer.path / "checkpoint" / "b" / "reference_positions" / "c"
+    orphan.mkdir(parents=True)  # the folder of an array whose metadata was never written
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        store = open_store(writer.path)
+    assert store.output_count == 3
+    assert not [name for name in store.arrays if name.startswith("checkpoint")]
+    arrays, attrs = read_checkpoint(root)
+    assert attrs["step"] == 30 and np.array_equal(arrays["positions"], np.arange(6.0).reshape(3, 2))
+    assert write_checkpoint(root, {"positions": np.ones((3, 2))}, {"step": 40}) == "checkpoint/b"
+    assert not (writer.path / "checkpoint" / "b" / "reference_positions").exists()
+    arrays, attrs = read_checkpoint(root)
+    assert attrs["step"] == 40 and np.array_equal(arrays["positions"], np.ones((3, 2)))

@@ -14,9 +14,12 @@ import json
 
 import numpy as np
 import zarr
+from zarr.core.sync import sync
 
 __all__ = ["write_checkpoint", "read_checkpoint", "latest_checkpoint"]
 
+#: the group of the two slots
+CHECKPOINT_GROUP = "checkpoint"
 _SLOTS = ("a", "b")
 
 
@@ -31,8 +34,9 @@ def write_checkpoint(root: zarr.Group, arrays: dict[str, np.ndarray], attrs: dic
     current = root.attrs.get("checkpoint")
     slot = _SLOTS[1] if current == f"checkpoint/{_SLOTS[0]}" else _SLOTS[0]
     path = f"checkpoint/{slot}"
-    if path in root:
-        del root[path]
+    # the whole prefix, zarr nodes or not: a run killed while it wrote this slot may have left folders there
+    # that are no nodes yet (``path in root`` does not see them, and they would be read as the new slot's)
+    sync(root.store.delete_dir("/".join(p for p in (root.path, path) if p)))
     group = root.require_group(path)
     columns: dict[str, np.ndarray] = {}
     layout: dict[str, list] = {}

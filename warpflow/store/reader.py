@@ -18,6 +18,7 @@ import numpy as np
 import zarr
 
 from warpflow.scene import Scene
+from warpflow.store.checkpoints import CHECKPOINT_GROUP
 from warpflow.store.layout import GROUPS, array_spec, group_of
 
 __all__ = ["RunStore", "NotRecorded", "open_store", "open_dataset", "open_datatree", "committed_length"]
@@ -87,8 +88,10 @@ class RunStore:
         step: output substeps (T,).
         particle_index: simulation index of each recorded particle (P,); empty
             when no particles were recorded.
-        arrays: every array by its path ("particles/position", ...); arrays
-            along time may hold rows beyond ``output_count``: use :meth:`read`.
+        arrays: every recorded array by its path ("particles/position", ...);
+            arrays along time may hold rows beyond ``output_count``: use
+            :meth:`read`.  The checkpoint slots are left out
+            (:mod:`warpflow.store.checkpoints` reads them).
         output_count: T, the outputs every time-dimension array holds.
         collision_count: events every collision array holds.
     """
@@ -274,7 +277,7 @@ def open_store(path: str | Path | RunStore) -> RunStore:
     if "scene_toml" not in attrs:
         raise ValueError(f"{path} is not a warpflow store (no root attribute scene_toml)")
     scene = Scene.from_toml(attrs["scene_toml"], as_file=False)
-    arrays = {name: obj for name, obj in root.members(max_depth=None) if isinstance(obj, zarr.Array)}
+    arrays = dict(_recorded_arrays(root))
     axes = {name: _axis(name, a) for name, a in arrays.items()}
     output_count = committed_length([a for name, a in arrays.items() if axes[name] == "time"])
     collision_count = committed_length([a for name, a in arrays.items() if axes[name] == "event"])
@@ -282,6 +285,17 @@ def open_store(path: str | Path | RunStore) -> RunStore:
     step = np.asarray(arrays["step"][:output_count]) if "step" in arrays else np.zeros(0, dtype=np.int64)
     index = np.asarray(arrays["particles/index"][:]) if "particles/index" in arrays else np.zeros(0, dtype=np.int64)
     return RunStore(path, scene, attrs, time, step, index, arrays, output_count, collision_count)
+
+
+def _recorded_arrays(group: zarr.Group, prefix: str = ""):
+    """(path, array) of every array below ``group`` but the checkpoint slots: a run killed while it wrote its free
+    slot leaves a folder there that is no zarr node yet, and the complete slot is read by its own module."""
+    for name, node in group.members():
+        path = prefix + name
+        if isinstance(node, zarr.Array):
+            yield path, node
+        elif path != CHECKPOINT_GROUP:
+            yield from _recorded_arrays(node, path + "/")
 
 
 def _xarray():
