@@ -319,6 +319,60 @@ def test_failure_between_arrays_keeps_a_consistent_store(tmp_path, monkeypatch):
     np.testing.assert_array_equal(store.step, EVERY * np.arange(1, 7))
 
 
+def test_background_and_synchronous_chunks_give_the_same_store(tmp_path):
+    """Full chunks stored on the worker thread (the default) or in the run's thread: the same arrays and committed
+    lengths, collisions included (chunks of 3 outputs and of 2 events, so that most stores go to the worker)."""
+    stores = []
+    for background in (True, False):
+        run = FakeRun(make_scene(chunk_outputs=3))
+        writer = ZarrWriter(tmp_path / f"background-{background}.zarr", collision_chunk_events=2, background=background)
+        run.attach(writer)
+        run.run(10 * EVERY)
+        run.run(7 * EVERY)
+        writer.close()
+        stores.append(open_store(writer.path))
+    a, b = stores
+    assert a.output_count == b.output_count == 17 and a.collision_count == b.collision_count > 0
+    assert sorted(a.arrays) == sorted(b.arrays)
+    for name in a.arrays:
+        np.testing.assert_array_equal(a.read(name), b.read(name), err_msg=name)
+
+
+@pytest.mark.parametrize("device, background", [("cpu", False), ("cuda:0", True)])
+def test_chunks_go_to_the_worker_by_default_on_cuda_only(tmp_path, device, background):
+    run = FakeRun(make_scene())
+    run.device = device
+    writer = ZarrWriter(tmp_path / "run.zarr")
+    run.attach(writer)
+    assert writer.background is background and (writer._queue is not None) is background
+    writer.close()
+
+
+def test_a_chunk_that_fails_on_the_worker_stops_the_store_where_it_was(tmp_path, monkeypatch):
+    """The worker's error reaches the run; no later chunk, and no partial chunk at the run's end, is written, so
+    the store opens at what was committed before the failed chunk (never with its fill values)."""
+    run = FakeRun(make_scene(chunk_outputs=2, collisions=False))
+    writer = ZarrWriter(tmp_path / "run.zarr", background=True)
+    run.attach(writer)
+    run.run(2 * EVERY)
+    real = writer_module._write_rows
+
+    def failing(array, start, rows):
+        if start == 2:
+            raise OSError("disk full")
+        real(array, start, rows)
+
+    monkeypatch.setattr(writer_module, "_write_rows", failing)
+    with pytest.raises((OSError, RuntimeError)):
+        run.run(7 * EVERY)
+    with pytest.raises(RuntimeError, match="earlier chunk could not be stored"):
+        writer.flush()
+    store = open_store(writer.path)
+    assert store.output_count == 2
+    assert max(store.arrays[name].shape[0] for name in ("time", "step", "particles/position")) == 2
+    np.testing.assert_array_equal(store.step, EVERY * np.arange(1, 3))
+
+
 def test_shape_grows_only_after_data(tmp_path, monkeypatch):
     """If the process dies after the chunk objects but before the shape update, the old shape stands."""
     run = FakeRun(make_scene(chunk_outputs=4, collisions=False))
@@ -385,7 +439,8 @@ def test_killed_run_keeps_flushed_outputs(tmp_path):
 # --------------------------------------------------------------------------- a real dry run
 
 
-def test_real_dry_simulation(tmp_path):
+@pytest.mark.parametrize("background", [False, True], ids=["run-thread", "worker"])
+def test_real_dry_simulation(tmp_path, background):
     from warpflow.simulation import Simulation
 
     scene = Scene(
@@ -397,7 +452,7 @@ def test_real_dry_simulation(tmp_path):
         output=OutputSpec(interval=2e-5, forces=True, chunk_outputs=4),
     )
     sim = Simulation(scene)
-    writer = ZarrWriter(tmp_path / "dry.zarr")
+    writer = ZarrWriter(tmp_path / "dry.zarr", background=background)
     sim.attach(writer)
     v0 = sim.velocities()
     result = sim.run(steps=300)

@@ -422,6 +422,16 @@ _CHUNKS = """## Chunks, memory and interrupted runs
   holds one chunk of each array in memory, so memory does not grow with the run, and writes
   whole chunks. `flush()` writes the partial chunk; it is rewritten whole, from memory, by the
   next flush or when it fills. Chunking does not change the values read back.
+- A full chunk can be stored on a worker thread (`ZarrWriter(background=...)`,
+  `warpflow.store.background`): copies of its rows, one worker, chunks in order, at most two
+  waiting; `flush()`, a checkpoint and `close()` wait for them first. The store is the same
+  either way. If a chunk fails there, the error is raised in the run's thread and nothing
+  more is written, not even the partial chunk of the run's end, so the store opens at what
+  was committed before. By default the worker is used for runs on CUDA, where the run's
+  thread mostly waits for the device. It is not used on the CPU: on this project's 2-core CPU,
+  the paper scene with forces and collisions spent 63 % less time in the output but took
+  4-9 % longer (the worker's zarr work holds the GIL that the run's thread needs between
+  chunks). On a GPU it has not been measured yet.
 - An array grows only after its data is on disk: the chunk objects are written first (zarr's
   local store writes each object atomically, through a temporary file and a rename), then the
   array's shape in its `zarr.json`; `step` and `time` are updated last.

@@ -15,7 +15,9 @@ via a temporary file and a rename) and the array's shape (its ``zarr.json``)
 is updated after; ``step`` and ``time`` are updated last.  A store whose
 process was killed therefore opens with every flushed output intact; arrays
 can differ in length by the outputs of one interrupted flush, and
-:func:`~warpflow.store.reader.committed_length` takes the shortest.
+:func:`~warpflow.store.reader.committed_length` takes the shortest.  Full chunks
+may be stored on a worker thread (``background``; :mod:`warpflow.store.background`),
+in the same order and with the same guarantee.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import numpy as np
 import zarr
 
 from warpflow.records import COLLISION_DTYPE, FORCE_SOURCES
+from warpflow.store.background import ChunkQueue
 from warpflow.store.layout import (ARRAYS, COMMIT_ORDER, CONVENTIONS, DIMENSIONS, GROUPS, STORE_FORMAT, UNITS, ArraySpec,
                                    constant_values, fill_value, zarr_dtype)
 
@@ -139,12 +142,19 @@ class _ChunkedAppender:
         """Rows appended so far (on disk or buffered)."""
         return self.chunk_start + self.fill
 
-    def store(self, series: list[_Series]) -> None:
-        """Write the buffered rows of the current chunk (in the list's order: commit marks last)."""
+    def store(self, series: list[_Series], queue: ChunkQueue | None = None) -> None:
+        """Write the buffered rows of the current chunk (in the list's order: commit marks last); a full chunk
+        goes to ``queue`` (copies of its rows, written off this thread) where one is given."""
         if self.fill == self.persisted:
             return
-        for s in series:
-            _write_rows(s.array, self.chunk_start, s.buffer[: self.fill])
+        if queue is not None and self.fill == self.chunk:
+            start, rows = self.chunk_start, [(s.array, s.buffer.copy()) for s in series]
+            queue.submit(lambda: [_write_rows(array, start, block) for array, block in rows])
+        else:
+            if queue is not None:
+                queue.drain()  # the chunks before this one are on disk first
+            for s in series:
+                _write_rows(s.array, self.chunk_start, s.buffer[: self.fill])
         self.persisted = self.fill
         if self.fill == self.chunk:
             self.chunk_start += self.chunk
@@ -223,6 +233,12 @@ class ZarrWriter:
         checkpoint_interval: simulated seconds between checkpoints (None: off).
         checkpoint_wall_interval: wall seconds between checkpoints (None: off);
             a checkpoint is also written at the end of every ``run()`` call.
+        background: store full chunks on a worker thread
+            (:mod:`warpflow.store.background`; the same store) or in the run's
+            thread; None (default): on a worker for a run on CUDA, where the
+            run's thread mostly waits for the device (on this project's 2-core
+            CPU the worker's zarr work contends for the GIL: the output's time
+            in the run's thread fell 63 % and the wall time rose 4-9 %).
 
     Attributes (after :meth:`open`):
         path, every_steps, dt [s], particle_index (P,), groups (the recorded groups),
@@ -237,7 +253,7 @@ class ZarrWriter:
 
     def __init__(self, path: str | Path | None = None, every_steps: int | None = None, *, overwrite: bool = False,
                  collision_chunk_events: int = 65536, resume: bool = False, checkpoint_interval: float | None = None,
-                 checkpoint_wall_interval: float | None = DEFAULT_CHECKPOINT_WALL_INTERVAL):
+                 checkpoint_wall_interval: float | None = DEFAULT_CHECKPOINT_WALL_INTERVAL, background: bool | None = None):
         self.path = None if path is None else Path(path)
         self._every_steps = None if every_steps is None else _count("every_steps", every_steps)
         self.every_steps = self._every_steps
@@ -257,6 +273,8 @@ class ZarrWriter:
         self.outputs_written = 0
         self.collisions_written = 0
         self._closed = False
+        self.background = None if background is None else bool(background)
+        self._queue: ChunkQueue | None = None
 
     # ------------------------------------------------------------------ open
     def open(self, view) -> None:
@@ -280,6 +298,9 @@ class ZarrWriter:
             raise ValueError("the scene records profiles but the run has no fluid grid")
         self.path = Path(path)
         self._last_checkpoint_step = int(view.step)
+        if self.background is None:
+            self.background = str(view.device).startswith("cuda")
+        self._queue = ChunkQueue() if self.background else None
         if self.resume:
             self._reopen(view, out.chunk_outputs)
             return
@@ -453,7 +474,7 @@ class ZarrWriter:
         if "collisions" in self.groups:
             self._take_collisions(view.collision_events())
         if self._time.fill == self._time.chunk:
-            self._time.store(self._series)
+            self._time.store(self._series, self._queue)
 
     def _take_collisions(self, events: np.ndarray) -> None:
         if len(events) == 0:
@@ -468,21 +489,27 @@ class ZarrWriter:
             self._events.fill += take
             done += take
             if self._events.fill == self._events.chunk:
-                self._events.store(self._event_series)
+                self._events.store(self._event_series, self._queue)
         self.collisions_written += count
 
     def flush(self) -> None:
-        """Write the partial chunks in memory (called at the end of every ``run()``)."""
+        """Write the partial chunks in memory after the full ones queued (called at the end of every ``run()``)."""
         if self._closed or self.root is None:
             return
+        if self._queue is not None:
+            self._queue.drain()
         self._events.store(self._event_series)
         self._time.store(self._series)
 
     def close(self) -> None:
         """Flush, write zarr's consolidated metadata (what ``xr.open_zarr`` reads first) and close; later writes raise."""
         if not self._closed:
-            self.flush()
-            self._closed = True
+            try:
+                self.flush()
+            finally:
+                self._closed = True
+                if self._queue is not None:
+                    self._queue.close()
             if self.root is not None:
                 with warnings.catch_warnings():  # "consolidated metadata is not part of the zarr v3 specification"
                     warnings.simplefilter("ignore", UserWarning)
