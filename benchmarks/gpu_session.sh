@@ -20,6 +20,7 @@ case $section in
     b 200 python3 benchmarks/ensemble_throughput.py --device cuda:0 --scenes 64 --steps 4000
     b 60  python3 benchmarks/ensemble_throughput.py --device cuda:0 --scenes 64 --steps 4000 --no-sequential --block-chunk 100000
     b 200 python3 benchmarks/sweep_ensemble.py --device cuda:0 --duration 0.1 --chunk-steps 20 50 100
+    b 120 python3 benchmarks/sweep_ensemble.py --device cuda:0 --duration 0.1 --chunk-steps 50 --store-thread off
     b 80  python3 benchmarks/preset_speed.py --device cuda:0 --preset paper-tau1.0 --duration 0.5
     ;;
   regs)  # issue 14: the register cap of the launch per substep (occupancy), its bits against the uncapped kernel

@@ -1,7 +1,7 @@
 """Where a sweep's batched ensemble spends its time, and what the chunk length buys (issue 12).
 
     python benchmarks/sweep_ensemble.py [--sweep paper-tau-sweep] [--duration S] [--chunk-steps 20 50 100]
-                                        [--device cuda:0] [--no-stores] [--profile FILE]
+                                        [--device cuda:0] [--no-stores] [--store-thread auto|on|off] [--profile FILE]
 
 The sweep's points (:func:`warpflow.sweep.load_sweep`, each validated as the
 sweep validates it) run as the GPU worker of ``warpflow sweep`` runs them:
@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from dem_throughput import add_block_chunk_arguments, apply_block_chunk, block_chunk_note  # noqa: E402
 
 
-def _ensemble(scenes, steps: int, stores: Path | None, first: int, profiler=None):
+def _ensemble(scenes, steps: int, stores: Path | None, first: int, profiler=None, background=None):
     """An ensemble of ``scenes`` with a store each (or none) run ``first`` substeps (the stores' set-up, the first
     fluid solve and outputs), then ``steps`` more, timed; returns the ensemble, its timings of the timed part and
     the wall seconds."""
@@ -45,7 +45,7 @@ def _ensemble(scenes, steps: int, stores: Path | None, first: int, profiler=None
     writers = []
     if stores is not None:
         for k in range(len(scenes)):
-            writers.append(ZarrWriter(stores / f"p{k:04d}.zarr", overwrite=True))
+            writers.append(ZarrWriter(stores / f"p{k:04d}.zarr", overwrite=True, background=background))
         ens.attach_all(writers)
     try:
         ens.run(steps=first, raise_on_failure=True)
@@ -78,6 +78,8 @@ def main(argv=None) -> int:
     parser.add_argument("--chunk-steps", type=int, nargs="+", default=[20, 50, 100])
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--no-stores", action="store_true")
+    parser.add_argument("--store-thread", choices=["auto", "on", "off"], default="auto",
+                        help="full chunks of the stores on a worker thread (ZarrWriter background; auto: on CUDA)")
     parser.add_argument("--profile", default=None, help="cProfile the last chunk length's run into this file")
     add_block_chunk_arguments(parser)
     args = parser.parse_args(argv)
@@ -109,7 +111,8 @@ def main(argv=None) -> int:
             if stores is not None:
                 stores.mkdir()
             profiler = cProfile.Profile() if args.profile and chunk == args.chunk_steps[-1] else None
-            ens, t, wall, end = _ensemble(scenes, steps, stores, first, profiler)
+            background = {"auto": None, "on": True, "off": False}[args.store_thread]
+            ens, t, wall, end = _ensemble(scenes, steps, stores, first, profiler, background)
             if profiler:
                 profiler.dump_stats(args.profile)
             chunks = math.ceil(steps / chunk)
