@@ -245,7 +245,8 @@ def test_block_chunk_shape(units, sm_count, threads, max_blocks, expected):
     ("cuda", "float64", 1000, 64, 64),           # N: always
     ("cpu", "float64", 4_000_000, 64, 0),        # the CPU has no registers to cap
 ])
-def test_register_cap(device, scalar, mobile, setting, expected, monkeypatch):
+@pytest.mark.parametrize("batched", [False, True], ids=["scene", "ensemble"])
+def test_register_cap(device, scalar, mobile, setting, expected, batched, monkeypatch):
     """The CUDA register cap of the launch per substep: by default only where the uncapped launch needs more than
     one wave (warpflow.stepper.register_cap; the thresholds measured on an H100, benchmarks/RESULTS.md)."""
     from types import SimpleNamespace
@@ -255,4 +256,5 @@ def test_register_cap(device, scalar, mobile, setting, expected, monkeypatch):
     monkeypatch.setattr(stepper_module, "CUDA_MAX_REGISTERS", setting)
     model = SimpleNamespace(device=SimpleNamespace(is_cuda=device == "cuda", sm_count=132 if device == "cuda" else 0),
                             scalar=getattr(wp, scalar), mobile_count=mobile)
-    assert stepper_module.register_cap(model) == expected
+    # an ensemble's batched kernel is capped only when asked to (CUDA_MAX_REGISTERS = N)
+    assert stepper_module.register_cap(model, batched) == (expected if not batched or setting else 0)

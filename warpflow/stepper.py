@@ -93,19 +93,20 @@ def block_chunk_shape(units: int, sm_count: int, threads: int | None = None, max
     return blocks, min(BLOCK_MAX_THREADS, 32 * (-(-per_block // 32)))
 
 
-def register_cap(model) -> int:
+def register_cap(model, batched: bool = False) -> int:
     """Registers a thread of the CUDA launch per substep (0: the compiler's choice; :data:`CUDA_MAX_REGISTERS`).
 
-    By default float64 scenes (and ensembles) whose mobile particles outnumber the threads the SMs hold of the
-    uncapped kernel (:data:`UNCAPPED_RESIDENT_THREADS` a SM) get :data:`CUDA_REGISTER_CAP`: more resident warps
-    hide the loads' latency once the launch needs more than one wave; smaller launches run faster uncapped.
+    By default float64 scenes whose mobile particles outnumber the threads the SMs hold of the uncapped kernel
+    (:data:`UNCAPPED_RESIDENT_THREADS` a SM) get :data:`CUDA_REGISTER_CAP`: more resident warps hide the loads'
+    latency once the launch needs more than one wave; smaller launches run faster uncapped.  Ensembles (their
+    batched kernel) stay uncapped by default: the cap slowed the 64-scene one, and none larger was measured.
     """
     if not model.device.is_cuda:
         return 0
     if CUDA_MAX_REGISTERS is not None:
         return CUDA_MAX_REGISTERS
-    if model.scalar != wp.float64:
-        return 0  # float32 under a cap: not measured
+    if model.scalar != wp.float64 or batched:
+        return 0  # float32 and the batched kernel under a cap: not measured above one wave
     return CUDA_REGISTER_CAP if model.mobile_count > UNCAPPED_RESIDENT_THREADS * model.device.sm_count else 0
 
 
@@ -358,7 +359,7 @@ class Stepper:
                                        and fl.fluctuation_spanwise),
         )
         self.kernel = make_step_kernel(**self._kernel_options, team=size > 1, block_chunk=self.block_threads,
-                                       cuda_max_registers=register_cap(model))
+                                       cuda_max_registers=register_cap(model, batched=scenes is not None))
         self._solo_kernel = None  # a team's one-thread kernel, built at the first probe (the same bits)
         self._times = {True: collections.deque(maxlen=PROBE_KEEP), False: collections.deque(maxlen=PROBE_KEEP)}
         self._since_probe = 0
