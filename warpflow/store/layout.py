@@ -384,11 +384,11 @@ open a group as an `xarray.Dataset` with `warpflow.open_dataset("run.zarr", "pro
 
 | member | meaning |
 | --- | --- |
-| `ZarrWriter(path=None, every_steps=None, *, overwrite=False, collision_chunk_events=65536)` | `path` default `output.path` of the scene |
+| `ZarrWriter(path=None, every_steps=None, *, overwrite=False, collision_chunk_events=65536, resume=False, checkpoint_interval=None, checkpoint_wall_interval=300, background=None)` | `path` default `output.path` of the scene; `background`: full chunks on a worker thread (None: on CUDA runs) |
 | `open(view)` | create the store from `view.scene` (an existing path is refused unless `overwrite` and a warpflow store, `is_store`) |
 | `every_steps` | substeps between outputs: given, or `round(output.interval / dt)` (at least 1), set by `open` |
 | `write(view)` | take one output (the run loop calls it when `step % every_steps == 0`) |
-| `flush()` | write the partial chunks in memory (end of every `run()`, also on failure) |
+| `flush()` | wait for the queued full chunks, then write the partial ones in memory (end of every `run()`, also on failure) |
 | `close()` | flush, then write zarr's consolidated metadata (`zarr.consolidate_metadata`); later writes raise |
 
 ## With xarray
