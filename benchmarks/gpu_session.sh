@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The GPU measurements of issues 12 and 14 in sections that fit one call of the lent machine (600 s each).
 #   bash benchmarks/gpu_session.sh SECTION [OUTDIR]
-# Each benchmark runs under its own timeout; its table goes to OUTDIR/SECTION.log.
+# Each benchmark runs under its own timeout; its table goes to OUTDIR/SECTION.log.  Staging: benchmarks/stage_device.sh.
 set -u
 section=$1; out=${2:-${OUT:-/tmp}}; log=$out/$section.log
 export PYTHONUNBUFFERED=1
