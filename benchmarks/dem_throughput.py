@@ -36,12 +36,20 @@ from warpflow.simulation import Simulation  # noqa: E402
 D = 2.18e-3
 
 
-def dense_layer(count: int, slope: float = 20.0, base_count: int = 1000, **numerics) -> Scene:
+def spatial_order(positions: np.ndarray, cell: float = 2 * D) -> np.ndarray:
+    """Particle order by columns of width ``cell`` along x, by height inside a column (what a spatial sort of the
+    engine would give at a rebuild; here only the initial order, to measure what such a sort could gain)."""
+    return np.lexsort((positions[:, 1], np.floor(positions[:, 0] / cell)))
+
+
+def dense_layer(count: int, slope: float = 20.0, base_count: int = 1000, order: str = "replicas", **numerics) -> Scene:
     """A settled dense layer of about ``count`` particles over the rough bed.
 
     A base block of ``base_count`` particles (C = 0.45 over 16 d, L = 60 d) is
     released over the bed and settled for 0.15 s at dt = 5e-6 s on the slope,
-    then replicated along x, as the LAMMPS peer does.
+    then replicated along x, as the LAMMPS peer does.  ``order``: the particles numbered replica by replica
+    ("replicas"), by :func:`spatial_order` ("columns"), or at random ("random", seed 0: the order of a long run
+    whose grains have mixed along the period, which a spatial sort at rebuilds would undo).
     """
     base = Scene(
         name="dense-layer-base",
@@ -59,11 +67,15 @@ def dense_layer(count: int, slope: float = 20.0, base_count: int = 1000, **numer
     rep = max(1, int(round(count / len(pos))))
     length = base.domain.length
     shift = lambda a: np.concatenate([a + [r * length, 0.0] for r in range(rep)])  # noqa: E731
+    positions, velocities, spins = shift(pos), np.tile(vel, (rep, 1)), np.tile(spin, rep)
+    if order != "replicas":
+        index = spatial_order(positions) if order == "columns" else np.random.default_rng(0).permutation(len(positions))
+        positions, velocities, spins = positions[index], velocities[index], spins[index]
     return Scene(
         name=f"dense-layer-{len(pos) * rep}",
         domain=DomainSpec(length=rep * length, slope=slope),
-        particles=ParticleSpec(placement="given", positions=tuple(map(tuple, shift(pos))), velocities=tuple(map(tuple, np.tile(vel, (rep, 1)))),
-                               angular_velocities=tuple(np.tile(spin, rep)), overlap_tolerance=1e-3),
+        particles=ParticleSpec(placement="given", positions=tuple(map(tuple, positions)), velocities=tuple(map(tuple, velocities)),
+                               angular_velocities=tuple(spins), overlap_tolerance=1e-3),
         bed=BedSpec(placement="given", positions=tuple(map(tuple, shift(bed)))),
         numerics=NumericsSpec(**numerics),
     )
@@ -230,6 +242,9 @@ def main(argv=None) -> int:
     parser.add_argument("--dt", type=float, default=1e-6)
     parser.add_argument("--contact-timing", default="interpolated", choices=["interpolated", "step"],
                         help="numerics.contact_timing ('step' is the first session's engine)")
+    parser.add_argument("--order", default="replicas", choices=["replicas", "columns", "random"],
+                        help="the dense layer's particle numbering: replica by replica, by columns of 2 d (a spatial sort), "
+                             "at random (a long run's mixed order)")
     parser.add_argument("--no-stability-check", action="store_true", help="compile out the instability check (to measure its cost)")
     add_block_chunk_arguments(parser)
     args = parser.parse_args(argv)
@@ -242,7 +257,7 @@ def main(argv=None) -> int:
         cases = [(f"lammps x{r}", lammps_scene(args.lammps_data, r, args.dt, **numerics)) for r in args.rep]
     else:
         sizes = args.n or ([1000, 10000, 100000] if args.device == "cpu" else [1000, 10000, 100000, 1000000, 4000000])
-        cases = [(f"dense {n}", dense_layer(n, time_step=args.dt, **numerics)) for n in sizes]
+        cases = [(f"dense {n}", dense_layer(n, time_step=args.dt, order=args.order, **numerics)) for n in sizes]
     print(header(args.device, args.precision) + f"  cpu_threads: {args.cpu_threads or 'auto'}  chunk_steps: {args.chunk_steps}  stability check: {'off' if args.no_stability_check else 'on'}"
           f"  {block_chunk_note(stepper_module)}")
     print(f"{'case':<16} {'mobile':>9} {'bed':>7} {'steps':>7} {'wall_s':>8} {'rebuilds':>8} {'Z':>5} {'<u> m/s':>8} {'particle_steps/s':>17} {'us/step':>8} {'launch':>9} {'digest':>10}")
