@@ -83,6 +83,7 @@ def main(argv=None) -> int:
     parser.add_argument("--profile", default=None, help="cProfile the last chunk length's run into this file")
     add_block_chunk_arguments(parser)
     args = parser.parse_args(argv)
+    background = {"auto": None, "on": True, "off": False}[args.store_thread]
     stepper_module = apply_block_chunk(args)
 
     import warp as wp
@@ -111,7 +112,6 @@ def main(argv=None) -> int:
             if stores is not None:
                 stores.mkdir()
             profiler = cProfile.Profile() if args.profile and chunk == args.chunk_steps[-1] else None
-            background = {"auto": None, "on": True, "off": False}[args.store_thread]
             ens, t, wall, end = _ensemble(scenes, steps, stores, first, profiler, background)
             if profiler:
                 profiler.dump_stats(args.profile)

@@ -54,11 +54,10 @@ def test_a_register_cap_reaches_the_cuda_code_and_compiles(nvrtc, tmp_path):
     NVRTC accepts it; without it no cap is written (the compiler's choice)."""
     capped = make_step_kernel(wp.float64, slot_major=True, cuda_max_registers=64)
     uncapped = make_step_kernel(wp.float64, slot_major=True)
-    nvrtc(capped.module)
     sources = {}
     for name, kernel in (("capped", capped), ("uncapped", uncapped)):
         folder = tmp_path / name
-        wp.compile_aot_module(kernel.module, arch=90, module_dir=str(folder))
+        wp.compile_aot_module(kernel.module, arch=90, module_dir=str(folder))  # NVRTC: raises if it fails
         sources[name] = "".join(p.read_text() for p in folder.rglob("*.cu"))
     assert re.findall(r"WP_MAXNREG\(\d+\)", sources["capped"]) == ["WP_MAXNREG(64)"]
     assert re.findall(r"WP_MAXNREG\(\d+\)", sources["uncapped"]) == []

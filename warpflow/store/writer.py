@@ -144,15 +144,14 @@ class _ChunkedAppender:
 
     def store(self, series: list[_Series], queue: ChunkQueue | None = None) -> None:
         """Write the buffered rows of the current chunk (in the list's order: commit marks last); a full chunk
-        goes to ``queue`` (copies of its rows, written off this thread) where one is given."""
+        goes to ``queue`` (copies of its rows, written off this thread) where one is given.  A partial chunk is
+        written here: the caller drains the queue first (:meth:`ZarrWriter.flush`)."""
         if self.fill == self.persisted:
             return
         if queue is not None and self.fill == self.chunk:
             start, rows = self.chunk_start, [(s.array, s.buffer.copy()) for s in series]
             queue.submit(lambda: [_write_rows(array, start, block) for array, block in rows])
         else:
-            if queue is not None:
-                queue.drain()  # the chunks before this one are on disk first
             for s in series:
                 _write_rows(s.array, self.chunk_start, s.buffer[: self.fill])
         self.persisted = self.fill
