@@ -32,6 +32,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from warpflow.scene import BedSpec, ContactSpec, DomainSpec, NumericsSpec, ParticleSpec, Scene  # noqa: E402
 from warpflow.simulation import Simulation  # noqa: E402
+from warpflow.stepper import register_cap  # noqa: E402
 
 D = 2.18e-3
 
@@ -196,7 +197,8 @@ def measure(scene: Scene, steps: int, device: str, warmup: int = 200, check_stab
         "contacts": contacts,
         "candidates": float(sim.neighbours.candidate_count.numpy()[:n].mean()) if n else 0.0,
         "mean_u": float(sim.velocities()[:, 0].mean()) if n else 0.0,
-        "launch": (f"{sim.stepper.chunk_blocks}x{sim.stepper.block_threads}" if sim.stepper.block_chunk else "per step"),
+        "launch": (f"{sim.stepper.chunk_blocks}x{sim.stepper.block_threads}" if sim.stepper.block_chunk else
+                   f"step r{register_cap(sim.model)}" if sim.model.device.is_cuda else "per step"),
         "us_per_step": 1e6 * wall / steps,
         # the end state's bits (positions, velocities, spins): equal digests, the same numbers bit for bit
         "digest": hashlib.sha1(b"".join(np.ascontiguousarray(a).tobytes() for a in (

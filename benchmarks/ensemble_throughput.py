@@ -88,15 +88,22 @@ def main(argv=None) -> int:
     parser.add_argument("--warmup", type=int, default=None, help="warm-up substeps (default 10 %% of --steps)")
     parser.add_argument("--cpu-threads", type=int, default=0, help="numerics.cpu_threads of every scene (0: auto)")
     parser.add_argument("--no-sequential", action="store_true", help="time the ensemble only (no speed-up)")
+    parser.add_argument("--grain-pass", choices=["auto", "host", "device"], default="auto",
+                        help="where the fluid solve's grain pass runs (warpflow.fluid.device_grains.GRAIN_PASS; "
+                             "auto: the device of a CUDA run)")
     add_block_chunk_arguments(parser)
     args = parser.parse_args(argv)
     stepper_module = apply_block_chunk(args)
+    import warpflow.fluid.device_grains as device_grains
+
+    device_grains.GRAIN_PASS = None if args.grain_pass == "auto" else args.grain_pass
     import warp as wp
 
     wp.config.quiet = True
     steps = args.steps or (3000 if args.device == "cpu" else 20000)
     warmup = args.warmup if args.warmup is not None else max(100, steps // 10)
-    print(header(args.device, "float64") + f"  preset: {args.preset}  steps: {steps} (+{warmup} warm-up)  {block_chunk_note(stepper_module)}")
+    print(header(args.device, "float64") + f"  preset: {args.preset}  steps: {steps} (+{warmup} warm-up)  grain pass: {args.grain_pass}  "
+          f"{block_chunk_note(stepper_module)}")
     print(f"{'scenes':>6} {'particles':>9}  {'mode':<10} {'wall_s':>8} {'cpu_s':>7} {'particle_steps/s':>16} {'dem_s':>7} {'fluid_s':>7} "
           f"{'rebuild_s':>9} {'speed-up':>8} {'cpu_ratio':>9}  identical")
     for count in args.scenes:

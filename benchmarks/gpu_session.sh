@@ -33,6 +33,17 @@ case $section in
     b 90 python3 -m pytest -q -p no:cacheprovider tests/test_stepper.py -k "launch_knobs"
     b 60 ncu -k regex:dem_substep --launch-skip 250 --launch-count 1 --section LaunchStats --section Occupancy python3 benchmarks/ncu_substep.py 100000 --max-registers 64
     ;;
+  auto)  # issue 14: the register-cap rule's default (no --max-registers): 'registers auto' and the forced-80 figures above one wave
+    b 120 python3 benchmarks/dem_throughput.py --device cuda --n 1000 100000 4000000
+    b 60  python3 benchmarks/dem_throughput.py --device cuda --n 100000 4000000 --max-registers 0
+    ;;
+  fluid) # issue 12: the fluid solve's grains on the device (device_grains), then the 64-scene ensemble with it
+    b 120 python3 benchmarks/fluid_device.py --device cuda:0 --scenes 1 8 64 --repeats 10
+    b 100 python3 benchmarks/ensemble_throughput.py --device cuda:0 --scenes 64 --steps 4000
+    b 100 python3 benchmarks/ensemble_throughput.py --device cuda:0 --scenes 64 --steps 4000 --grain-pass host
+    b 120 python3 benchmarks/fluid_profile.py --device cuda:0 --scenes 64
+    b 200 python3 -m pytest -q -x -p no:cacheprovider tests/fluid/test_fluid_device_grains.py tests/ensemble -k "cuda or grain"
+    ;;
   tests) # the CUDA paths of the suite (CPU against CUDA)
     b 400 python3 -m pytest -q -x -k "cuda" -p no:cacheprovider tests --deselect tests/test_kill_resume.py
     ;;

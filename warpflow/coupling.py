@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from warpflow.fluid import FluidParams, LayerAverager, solve_fluid
+from warpflow.fluid.device_grains import grain_device
 from warpflow.fluid.fluctuations import TurbulentFluctuations
 from warpflow.fluid.layers import velocity_scale_of
 
@@ -147,7 +148,8 @@ class FluidCoupler:
         pending = self.prepare(state, time)
         problem = self.problem(pending)
         t0 = clock.perf_counter()
-        solution = solve_fluid(*problem)
+        # the grains' part on the device of a CUDA run (the numbers of its scene in an ensemble there)
+        solution = solve_fluid(*problem, device=grain_device(self.model.device))
         return self.finish(pending, solution, clock.perf_counter() - t0)
 
     def prepare(self, state, time: float, host=None) -> "PendingUpdate":

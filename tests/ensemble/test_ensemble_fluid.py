@@ -144,3 +144,36 @@ def test_the_batched_update_equals_the_per_scene_update(device):
         assert a.fluid.device_velocity.numpy().tobytes() == b.fluid.device_velocity.numpy().tobytes()
         assert a.fluid.device_concentration.numpy().tobytes() == b.fluid.device_concentration.numpy().tobytes()
         assert a.counters == b.counters
+
+
+def test_the_grain_pass_on_the_device_keeps_each_scene_its_single_run(device, monkeypatch):
+    """With the solve's grains on the device (the default on CUDA, forced here on the CPU device too), an
+    ensemble scene is still its single run bit for bit: the random walk with w', an empty scene, both paths
+    through DeviceBatchProblem (the single runs too: no scalar solve)."""
+    import warpflow.fluid.device_grains as device_grains
+
+    monkeypatch.setattr(device_grains, "GRAIN_PASS", "device")
+    built = []
+    build = device_grains.DeviceBatchProblem.build.__func__
+
+    def counting(cls, *args, **kwargs):
+        built.append(len(args[0]))
+        return build(cls, *args, **kwargs)
+
+    monkeypatch.setattr(device_grains.DeviceBatchProblem, "build", classmethod(counting))
+    walk = {"turbulent_fluctuations": "random_walk", "fluctuation_lifetime": "local", "fluctuation_spanwise": True}
+    a, b, c = (s.replace(fluid=walk) for s in three_scenes(device))
+    b = b.replace(particles={"placement": "given", "positions": []})
+    scenes = [a, b, c]
+    ens = Ensemble(scenes)
+    ens.run(steps=1500)
+    assert built and max(built) == 3
+    for k, scene in enumerate(scenes):
+        sim = Simulation(scene)
+        sim.run(steps=1500)
+        np.testing.assert_array_equal(ens[k].positions(), sim.positions())
+        np.testing.assert_array_equal(ens[k].velocities(), sim.velocities())
+        for name in ("U", "C", "tau_f", "tau_p"):
+            assert getattr(ens[k].fluid.last, name).tobytes() == getattr(sim.fluid.last, name).tobytes(), (k, name)
+        assert ens[k].fluid.last.residual_history == sim.fluid.last.residual_history
+    assert min(built) == 1  # the single runs took the device path

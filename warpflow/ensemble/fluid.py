@@ -8,7 +8,7 @@ One update of the running scenes (:meth:`EnsembleFluid.update`)::
         (BatchedLayerAverager: each particle into its own scene's layers, with its scene's scales)
     per scene with turbulent fluctuations: its draw (its own random stream, as in its single run)
     one wait; every scene's LayerAverages from one set of numpy operations (views of its layers)
-    one batched solve of every profile (solve_fluid_batch)
+    one batched solve of every profile (solve_fluid_batch; its grains on a CUDA device: device_grains)
     one upload of every scene's U and C (the scenes' arrays are views of two arrays of all layers)
     per scene its FluidProfile, counters and timings (FluidCoupler.finish)
 
@@ -31,6 +31,7 @@ import warp as wp
 
 from warpflow.coupling import FluidCoupler, PendingUpdate
 from warpflow.fluid.batched import solve_fluid_batch
+from warpflow.fluid.device_grains import grain_device
 from warpflow.fluid.layers import BatchedLayerAverager, velocity_scale_of
 
 __all__ = ["EnsembleFluid"]
@@ -135,7 +136,7 @@ class EnsembleFluid:
             update.layers = layers[s]
             problems.append(self.couplers[s].problem(update, synchronize=False))
         t4 = clock.perf_counter()
-        solutions = solve_fluid_batch(problems, return_exceptions=True)
+        solutions = solve_fluid_batch(problems, return_exceptions=True, device=grain_device(m.device))
         t5 = clock.perf_counter()
         done = [k for k, solution in enumerate(solutions) if not isinstance(solution, Exception)]
         self._upload([index[k] for k in done], [solutions[k].velocity for k in done],
@@ -183,7 +184,7 @@ class EnsembleFluid:
         wp.synchronize_device(self.model.device)
         problems = [run.fluid.problem(update, synchronize=False) for run, update in zip(runs, pending)]
         t1 = clock.perf_counter()
-        solutions = solve_fluid_batch(problems, return_exceptions=True)
+        solutions = solve_fluid_batch(problems, return_exceptions=True, device=grain_device(self.model.device))
         newton = (clock.perf_counter() - t1) / len(runs)
         return [solution if isinstance(solution, Exception) else run.fluid.finish(update, solution, newton)
                 for run, update, solution in zip(runs, pending, solutions)]

@@ -18,6 +18,9 @@ grid of M layers of height dy = h / M on the bed top.  One concept per module:
 - :mod:`~warpflow.fluid.batched`: the same solve for many scenes at once,
   each bit-identical to its own (:func:`solve_fluid_batch`; the batched
   residual is :mod:`~warpflow.fluid.batch_problem`).
+- :mod:`~warpflow.fluid.device_grains`: the solve's per-grain drag and its
+  reaction on a Warp device (CUDA runs' default), bit-identical between a
+  scene alone and in a batch.
 - :mod:`~warpflow.fluid.reference`: slow numpy references for the tests.
 - :mod:`~warpflow.fluid.checks`: argument checks shared by these.
 

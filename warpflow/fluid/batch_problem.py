@@ -86,49 +86,9 @@ class BatchProblem:
             raises for it (the hindrance's concentration range); drop those
             scenes with :meth:`take`.
         """
-        self = cls.__new__(cls)
-        params = list(params)
-        self.params = params
-        self.law = params[0].drag_law
-        above = params[0].above_surface
-        if any(p.drag_law != self.law or p.above_surface != above for p in params):
-            raise ValueError("BatchProblem: the scenes must share drag_law and above_surface")
-        count = len(params)
-        M = np.array([p.layer_count for p in params], dtype=np.int64)
-        dy = [p.layer_height for p in params]
-        S = {"M": M, "dy": np.array(dy), "half_dy": np.array([0.5 * h for h in dy])}
-        S["viscous"] = np.array([p.viscous_stress for p in params], dtype=bool)
-        S["wall"] = np.array([_WALL_CODES[p.side_wall_friction] for p in params], dtype=np.int64)
-        lay_scene = np.repeat(np.arange(count), M)
-        lay_off = _offsets(M)
-        face_off = lay_off + np.arange(count)
-        j = np.arange(lay_scene.size) - lay_off[lay_scene]
-        C = np.concatenate(concentration)
-
-        def per_scene(values):
-            return np.array(values, dtype=np.float64)
-
-        L = {"j": j, "C": C, "source": np.concatenate(source)}
-        L["dy"] = S["dy"][lay_scene]
-        L["dy2"] = per_scene([h**2 for h in dy])[lay_scene]
-        L["driving"] = (per_scene([p.driving_force for p in params])[lay_scene]
-                        * (1.0 - per_scene([p.driving_beta for p in params])[lay_scene] * C))
-        fraction = np.array([p.fluid_fraction_in_stress for p in params], dtype=bool)
-        L["wall_factor"] = (np.where(fraction[lay_scene], 1.0 - C, 1.0)
-                            * per_scene([2.0 / p.width for p in params])[lay_scene])
-        L["lam_slope"] = per_scene([6.0 * p.density * p.kinematic_viscosity / p.width for p in params])[lay_scene]
-        factors = [0.5 * DEAN_COEFFICIENT * p.density * (p.width / p.kinematic_viscosity) ** -0.25 for p in params]
-        L["smooth_factor"] = per_scene(factors)[lay_scene]
-        L["smooth_slope"] = per_scene([1.75 * f for f in factors])[lay_scene]
-        L["width_over_nu"] = per_scene([p.width / p.kinematic_viscosity for p in params])[lay_scene]
-        L["density"] = per_scene([p.density for p in params])[lay_scene]
-
-        face_scene = np.repeat(np.arange(count), M + 1)
-        f = np.arange(face_scene.size) - face_off[face_scene]
-        F = {"f": f, "eps2": per_scene([p.slope_regularisation**2 for p in params])[face_scene]}
-        self._set_layout(S, L, F, None, np.arange(lay_scene.size))
-        F["K"], F["V"] = self._coefficients(C, fraction)
-
+        self, S, L, F = cls._build_layers(params, concentration, source)
+        params, count, M, above, C = self.params, self.count, S["M"], params[0].above_surface, L["C"]
+        per_scene = _per_scene
         # particles: the interpolation weights on each scene's grid, then those touching the fluid
         raw = np.array([y.size for y in particle_y], dtype=np.int64)
         p_scene = np.repeat(np.arange(count), raw)
@@ -165,6 +125,55 @@ class BatchProblem:
             P["stokes_slope"] = per_scene([s * 0.15 * 0.687 for s in stokes])[p_scene]
         self._set_layout(S, L, F, P, self.layers)
         return self, errors
+
+    @classmethod
+    def _build_layers(cls, params, concentration, source, coefficients: bool = True):
+        """A problem with everything but its particles: ``(problem, S, L, F)``, the per-scene, per-layer and per-face
+        arrays (:meth:`_set_layout` without particles done); ``coefficients=False`` leaves out the faces' K and V
+        (a problem only for its drag)."""
+        self = cls.__new__(cls)
+        params = list(params)
+        self.params = params
+        self.law = params[0].drag_law
+        above = params[0].above_surface
+        if any(p.drag_law != self.law or p.above_surface != above for p in params):
+            raise ValueError("BatchProblem: the scenes must share drag_law and above_surface")
+        count = len(params)
+        M = np.array([p.layer_count for p in params], dtype=np.int64)
+        dy = [p.layer_height for p in params]
+        S = {"M": M, "dy": np.array(dy), "half_dy": np.array([0.5 * h for h in dy])}
+        S["viscous"] = np.array([p.viscous_stress for p in params], dtype=bool)
+        S["wall"] = np.array([_WALL_CODES[p.side_wall_friction] for p in params], dtype=np.int64)
+        lay_scene = np.repeat(np.arange(count), M)
+        lay_off = _offsets(M)
+        face_off = lay_off + np.arange(count)
+        j = np.arange(lay_scene.size) - lay_off[lay_scene]
+        C = np.concatenate(concentration)
+
+        per_scene = _per_scene
+        L = {"j": j, "C": C, "source": np.concatenate(source)}
+        L["dy"] = S["dy"][lay_scene]
+        L["dy2"] = per_scene([h**2 for h in dy])[lay_scene]
+        L["driving"] = (per_scene([p.driving_force for p in params])[lay_scene]
+                        * (1.0 - per_scene([p.driving_beta for p in params])[lay_scene] * C))
+        fraction = np.array([p.fluid_fraction_in_stress for p in params], dtype=bool)
+        L["wall_factor"] = (np.where(fraction[lay_scene], 1.0 - C, 1.0)
+                            * per_scene([2.0 / p.width for p in params])[lay_scene])
+        L["lam_slope"] = per_scene([6.0 * p.density * p.kinematic_viscosity / p.width for p in params])[lay_scene]
+        factors = [0.5 * DEAN_COEFFICIENT * p.density * (p.width / p.kinematic_viscosity) ** -0.25 for p in params]
+        L["smooth_factor"] = per_scene(factors)[lay_scene]
+        L["smooth_slope"] = per_scene([1.75 * f for f in factors])[lay_scene]
+        L["width_over_nu"] = per_scene([p.width / p.kinematic_viscosity for p in params])[lay_scene]
+        L["density"] = per_scene([p.density for p in params])[lay_scene]
+
+        face_scene = np.repeat(np.arange(count), M + 1)
+        f = np.arange(face_scene.size) - face_off[face_scene]
+        F = {"f": f, "eps2": per_scene([p.slope_regularisation**2 for p in params])[face_scene]}
+        self._set_layout(S, L, F, None, np.arange(lay_scene.size))
+        if coefficients:
+            F["K"], F["V"] = self._coefficients(C, fraction)
+
+        return self, S, L, F
 
     def _coefficients(self, C, fraction):
         """K_f and V_f at the faces (mixing.stress_coefficient, mixing.viscous_coefficient)."""
@@ -457,6 +466,10 @@ class BatchProblem:
         running = self.segment_cumsum(rates[self.ext[nonlast]], self.lay_scene[nonlast], L["j"][nonlast])
         velocity[nonlast + 1] = velocity[self.lay_off][self.lay_scene[nonlast]] + running * L["dy"][nonlast]
         return velocity
+
+
+def _per_scene(values):
+    return np.array(values, dtype=np.float64)
 
 
 def _hindrance(params, p_scene, particle_c):

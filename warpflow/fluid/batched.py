@@ -55,7 +55,7 @@ _BISECTIONS = 200
 _READY, _FIRST, _BISECT, _DONE = 0, 1, 2, 3
 
 
-def solve_fluid_batch(problems, raise_on_failure: bool = True, return_exceptions: bool = False) -> list:
+def solve_fluid_batch(problems, raise_on_failure: bool = True, return_exceptions: bool = False, device=None) -> list:
     """Solve the fluid profiles of many scenes together, each as :func:`~warpflow.fluid.solver.solve_fluid` alone.
 
     Args:
@@ -72,6 +72,10 @@ def solve_fluid_batch(problems, raise_on_failure: bool = True, return_exceptions
             ``FluidConvergenceError`` its ``solve_fluid`` raises) in its place
             in the list; otherwise (default) the first one is raised once
             every scene is solved.
+        device: a Warp device for the grains' part of every residual
+            (:class:`~warpflow.fluid.device_grains.DeviceBatchProblem`; a
+            group of one scene: ``solve_fluid(..., device=device)``, the same
+            numbers), or None (default) for numpy on the host.
 
     Returns:
         One :class:`~warpflow.fluid.solver.FluidSolution` (or exception) per scene, in order.
@@ -85,7 +89,7 @@ def solve_fluid_batch(problems, raise_on_failure: bool = True, return_exceptions
             continue
         groups.setdefault((item[0].drag_law, item[0].above_surface), []).append((k, item))
     for members in groups.values():
-        _solve_group(members, results, raise_on_failure)
+        _solve_group(members, results, raise_on_failure, device)
     if not return_exceptions:
         for result in results:
             if isinstance(result, Exception):
@@ -147,17 +151,24 @@ def _validated(problems) -> list:
     return out
 
 
-def _solve_group(members, results, raise_on_failure):
+def _solve_group(members, results, raise_on_failure, device=None):
     positions = [k for k, _ in members]
     items = [item for _, item in members]
-    if len(items) == 1:  # nothing to batch: the scalar solve itself
+    if len(items) == 1:  # nothing to batch: the scalar solve itself (the same numbers)
         params, y, u, v, concentration, source, initial = items[0]
         try:
-            results[positions[0]] = solve_fluid(params, y, u, v, concentration, initial, source, raise_on_failure)
+            results[positions[0]] = solve_fluid(params, y, u, v, concentration, initial, source, raise_on_failure,
+                                                device)
         except (ValueError, FluidConvergenceError) as error:
             results[positions[0]] = error
         return
-    problem, errors = BatchProblem.build(*[list(column) for column in zip(*items)][:6])
+    columns = [list(column) for column in zip(*items)][:6]
+    if device is None:
+        problem, errors = BatchProblem.build(*columns)
+    else:
+        from warpflow.fluid.device_grains import DeviceBatchProblem
+
+        problem, errors = DeviceBatchProblem.build(*columns, device=device)
     if errors:
         for s, error in errors.items():
             results[positions[s]] = error
@@ -166,10 +177,14 @@ def _solve_group(members, results, raise_on_failure):
             return
         problem = problem.take(keep)
         positions, items = [positions[s] for s in keep], [items[s] for s in keep]
-    newton = _BatchNewton(problem, [item[6] for item in items])
-    newton.iterate()
-    for k, result in zip(positions, newton.results(raise_on_failure)):
-        results[k] = result
+    try:
+        newton = _BatchNewton(problem, [item[6] for item in items])
+        newton.iterate()
+        for k, result in zip(positions, newton.results(raise_on_failure)):
+            results[k] = result
+    finally:
+        if device is not None:
+            problem.release()  # the device buffers go back to their pool
 
 
 def solve_blocks(bands: np.ndarray, rhs: np.ndarray, starts, sizes):

@@ -193,7 +193,7 @@ def _line_search(problem: FluidProblem, velocity: np.ndarray, residual: np.ndarr
 
 
 def solve_fluid(params: FluidParams, particle_y, particle_u, particle_v, concentration, initial_velocity=None,
-                source=None, raise_on_failure: bool = True) -> FluidSolution:
+                source=None, raise_on_failure: bool = True, device=None) -> FluidSolution:
     """Solve the steady layer-averaged fluid equations (9), (11), (12) for U.
 
     Newton's method on :func:`~warpflow.fluid.residual.fluid_residual` with
@@ -231,6 +231,9 @@ def solve_fluid(params: FluidParams, particle_y, particle_u, particle_v, concent
         raise_on_failure: raise :class:`FluidConvergenceError` when Newton
             fails (default); otherwise return the last iterate with
             ``converged=False``.
+        device: a Warp device for the grains' drag and its reaction
+            (:func:`~warpflow.fluid.device_grains.scalar_problem`: the numbers of
+            ``solve_fluid_batch(..., device=device)``), or None (numpy).
 
     Returns:
         The :class:`FluidSolution`.
@@ -242,7 +245,21 @@ def solve_fluid(params: FluidParams, particle_y, particle_u, particle_v, concent
     """
     if not isinstance(params, FluidParams):
         raise ValueError(f"params: must be a FluidParams, got {type(params).__name__}")
-    problem = FluidProblem(params, particle_y, particle_u, particle_v, concentration, source)
+    if device is None:
+        problem = FluidProblem(params, particle_y, particle_u, particle_v, concentration, source)
+    else:
+        from warpflow.fluid.device_grains import scalar_problem
+
+        problem = scalar_problem(params, particle_y, particle_u, particle_v, concentration, source, device)
+    try:
+        return _solve_problem(problem, params, initial_velocity, raise_on_failure)
+    finally:
+        if device is not None:
+            problem.release()  # the device buffers go back to their pool
+
+
+def _solve_problem(problem, params: FluidParams, initial_velocity, raise_on_failure: bool) -> FluidSolution:
+    """solve_fluid on a built :class:`~warpflow.fluid.residual.FluidProblem`."""
     layer_count = params.layer_count
     dy = problem.layer_height
 
