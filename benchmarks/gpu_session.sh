@@ -44,6 +44,11 @@ case $section in
     b 120 python3 benchmarks/fluid_profile.py --device cuda:0 --scenes 64
     b 200 python3 -m pytest -q -x -p no:cacheprovider tests/fluid/test_fluid_device_grains.py tests/ensemble -k "cuda or grain"
     ;;
+  fluid1) # issue 12: where a single scene's and 64 scenes' device pass spend their time
+    b 150 python3 benchmarks/fluid_device.py --device cuda:0 --scenes 1 64 --repeats 20 --parts
+    b 60  python3 benchmarks/fluid_profile.py --device cuda:0 --scenes 1 --updates 20 --top 25
+    b 60  python3 benchmarks/fluid_profile.py --device cuda:0 --scenes 64 --updates 5 --top 40
+    ;;
   tests) # the CUDA paths of the suite (CPU against CUDA)
     b 400 python3 -m pytest -q -x -k "cuda" -p no:cacheprovider tests --deselect tests/test_kill_resume.py
     ;;
