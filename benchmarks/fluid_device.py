@@ -126,11 +126,12 @@ def evaluation_parts(count: int, device: str, repeats: int = 200) -> dict:
     velocity = np.zeros(grains.slots)
     grains.slot_sums(velocity, True)  # records the launches
     b = grains.buffers
-    terms, sums = b.launches[True]
+    terms, partials, sums = b.launches[True]
     parts = {
         "host write": lambda: b.host_velocity.numpy().__setitem__(slice(None), velocity),
         "copy in": lambda: wp.copy(b.velocity, b.host_velocity),
         "grain terms": terms.launch,
+        "slot partials": partials.launch,
         "slot sums": sums.launch,
         "copy out": lambda: wp.copy(b.host_sums, b.sums),
         "synchronize": lambda: wp.synchronize_device(device),

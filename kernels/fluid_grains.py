@@ -12,9 +12,10 @@ of a batch, so that only per-layer arrays cross to the host.
   its two layers (a scene's slot ``face_off`` is its bed wall, ``face_off + 1
   + j`` its layer j; grains that feel no fluid get the sentinel ``slots``).
 - :func:`segment_bounds`: after a stable sort of the keys, each slot's range.
-- every evaluation, :func:`grain_terms` (a thread per grain and layer share)
-  then :func:`slot_sums` (a thread per slot): the sum, in the grains' order,
-  of ``w_lo F`` of the grains whose lower layer is the slot and ``w_hi F`` of
+- every evaluation, :func:`grain_terms` (a thread per grain and layer share),
+  :func:`slot_partials` (``LANES`` threads per slot) and :func:`slot_sums` (a
+  thread per slot): the sum, in a fixed order over the grains' order, of
+  ``w_lo F`` of the grains whose lower layer is the slot and ``w_hi F`` of
   those whose upper layer is it, and the same for the Jacobian (``w^2
   dF/dU``, and ``w_lo w_hi dF/dU`` of the grains spanning two layers).  No
   atomics: the sums do not depend on the launch, and a scene's sums do not
@@ -199,28 +200,62 @@ def grain_terms(velocity: wp.array(dtype=wp.float64), grains: wp.array2d(dtype=w
             terms[4, m] = wh * wh * f[1]
 
 
+#: partial sums a slot's shares are split into (lane l takes the shares l, l + LANES, ...): LANES short chains of
+#: dependent loads instead of one long one; the partials are then added in lane order (deterministic)
+LANES = 8
+
+
 @wp.kernel
-def slot_sums(terms: wp.array2d(dtype=wp.float64), start_lo: wp.array(dtype=wp.int32),
-              end_lo: wp.array(dtype=wp.int32), start_hi: wp.array(dtype=wp.int32), end_hi: wp.array(dtype=wp.int32),
-              jacobian: int, sums: wp.array2d(dtype=wp.float64)):
-    """Per slot, of :func:`grain_terms`: sums[0] = sum w F, sums[1] = sum w^2 dF/dU, sums[2] = sum w_lo w_hi dF/dU
-    (grains spanning two layers, at their lower slot); the lower-layer shares first, then the upper-layer shares,
-    each in the grains' order (a slot's range of the sorted places)."""
-    k = wp.tid()
+def slot_partials(terms: wp.array2d(dtype=wp.float64), start_lo: wp.array(dtype=wp.int32),
+                  end_lo: wp.array(dtype=wp.int32), start_hi: wp.array(dtype=wp.int32),
+                  end_hi: wp.array(dtype=wp.int32), jacobian: int, partials: wp.array2d(dtype=wp.float64)):
+    """Thread (slot k, lane l): the sums over the shares start + l, start + l + LANES, ... of the slot's lower-layer
+    and upper-layer ranges of :func:`grain_terms` (partials[0..4, k LANES + l], the rows of ``terms``)."""
+    t = wp.tid()
+    k = t // LANES
+    lane = t - k * LANES
     force_lo = wp.float64(0.0)
     slope_lo = wp.float64(0.0)
     off = wp.float64(0.0)
-    for n in range(start_lo[k], end_lo[k]):
+    n = start_lo[k] + lane
+    while n < end_lo[k]:
         force_lo += terms[0, n]
         if jacobian != 0:
             slope_lo += terms[1, n]
             off += terms[2, n]
+        n += LANES
     force_hi = wp.float64(0.0)
     slope_hi = wp.float64(0.0)
-    for n in range(start_hi[k], end_hi[k]):
+    n = start_hi[k] + lane
+    while n < end_hi[k]:
         force_hi += terms[3, n]
         if jacobian != 0:
             slope_hi += terms[4, n]
+        n += LANES
+    partials[0, t] = force_lo
+    partials[1, t] = slope_lo
+    partials[2, t] = off
+    partials[3, t] = force_hi
+    partials[4, t] = slope_hi
+
+
+@wp.kernel
+def slot_sums(partials: wp.array2d(dtype=wp.float64), sums: wp.array2d(dtype=wp.float64)):
+    """Per slot, of :func:`slot_partials` in lane order: sums[0] = sum w F (the lower-layer shares, then the upper),
+    sums[1] = sum w^2 dF/dU, sums[2] = sum w_lo w_hi dF/dU (grains spanning two layers, at their lower slot)."""
+    k = wp.tid()
+    force_lo = wp.float64(0.0)
+    slope_lo = wp.float64(0.0)
+    off = wp.float64(0.0)
+    force_hi = wp.float64(0.0)
+    slope_hi = wp.float64(0.0)
+    for lane in range(LANES):
+        t = k * LANES + lane
+        force_lo += partials[0, t]
+        slope_lo += partials[1, t]
+        off += partials[2, t]
+        force_hi += partials[3, t]
+        slope_hi += partials[4, t]
     sums[0, k] = force_lo + force_hi
     sums[1, k] = slope_lo + slope_hi
     sums[2, k] = off

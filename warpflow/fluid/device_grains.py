@@ -6,8 +6,8 @@ grain and its reaction on the layers are most of that work (numpy passes over
 all grains).  Here the grains live on the device (:mod:`warpflow.kernels.fluid_grains`):
 one launch an update sets them up (interpolation, hindrance, prefactor, a
 stable sort of their layers), and each evaluation is one upload of U, a
-launch of a thread per grain share and one of a thread per layer, and one
-read of three per-layer arrays.  The
+launch of a thread per grain share, two launches that sum each layer's
+shares in a fixed order, and one read of three per-layer arrays.  The
 per-layer residual, the tridiagonal solves and the line search stay those of
 :class:`~warpflow.fluid.batch_problem.BatchProblem`.
 
@@ -92,6 +92,7 @@ class _Buffers:
             self.bounds = wp.zeros((4, slots), dtype=wp.int32)
             self.velocity = wp.zeros(slots, dtype=wp.float64)
             self.terms = wp.zeros((5, size), dtype=wp.float64)
+            self.partials = wp.zeros((5, slots * kernels.LANES), dtype=wp.float64)
             self.sums = wp.zeros((3, slots), dtype=wp.float64)
             # the host side of each evaluation's two copies (page-locked on CUDA: asynchronous, no staging copy)
             self.host_velocity = wp.zeros(slots, dtype=wp.float64, device="cpu", pinned=pinned)
@@ -170,7 +171,7 @@ class DeviceGrains:
 
     def slot_sums(self, extended_velocity: np.ndarray, jacobian: bool) -> np.ndarray:
         """(3, slots): per slot sum w F, sum w^2 dF/dU, sum w_lo w_hi dF/dU at the velocity (kernels.grain_terms, a
-        thread per grain and share, then kernels.slot_sums, a thread per slot).
+        thread per grain and share; kernels.slot_partials, LANES threads per slot; kernels.slot_sums, one).
 
         The array returned is reused by the next call."""
         b = self.buffers
@@ -181,16 +182,21 @@ class DeviceGrains:
                           inputs=[b.velocity, b.grains, b.slot_lo, b.slot_hi, b.weight_lo, b.weight_hi, b.factor,
                                   b.pair, b.scene, self.law, b.table, b.order_lo, b.order_hi, self.total,
                                   int(jacobian), b.terms]),
-                wp.launch(kernels.slot_sums, dim=self.slots, device=self.device, record_cmd=True, inputs=[
-                    b.terms, b.bounds[0], b.bounds[1], b.bounds[2], b.bounds[3], int(jacobian), b.sums]))
-        terms, sums = launches
-        terms.set_dim(2 * self.total)  # this update's grains that feel the fluid
-        terms.set_param_by_name("touching", self.total)
-        terms.set_param_by_name("law", self.law)
+                wp.launch(kernels.slot_partials, dim=self.slots * kernels.LANES, device=self.device,
+                          record_cmd=True, inputs=[b.terms, b.bounds[0], b.bounds[1], b.bounds[2], b.bounds[3],
+                                                   int(jacobian), b.partials]),
+                wp.launch(kernels.slot_sums, dim=self.slots, device=self.device, record_cmd=True,
+                          inputs=[b.partials, b.sums]))
+        terms = launches[0]
+        if b.launches.get(("for", bool(jacobian))) != (self.total, self.law):  # this update's grains and law
+            terms.set_dim(2 * self.total)
+            terms.set_param_by_name("touching", self.total)
+            terms.set_param_by_name("law", self.law)
+            b.launches[("for", bool(jacobian))] = (self.total, self.law)
         b.host_velocity.numpy()[:] = extended_velocity
         wp.copy(b.velocity, b.host_velocity)
-        terms.launch()
-        sums.launch()
+        for launch in launches:
+            launch.launch()
         wp.copy(b.host_sums, b.sums)
         wp.synchronize_device(self.device)
         return b.host_sums.numpy()
