@@ -49,6 +49,12 @@ case $section in
     b 60  python3 benchmarks/fluid_profile.py --device cuda:0 --scenes 1 --updates 20 --top 25
     b 60  python3 benchmarks/fluid_profile.py --device cuda:0 --scenes 64 --updates 5 --top 40
     ;;
+  sweepprof) # issue 12: the sweep ensemble's host time per chunk, profiled; the device pass's parts again
+    b 150 python3 benchmarks/sweep_ensemble.py --device cuda:0 --duration 0.03 --chunk-steps 50 --profile $out/sweep.prof
+    b 30  python3 -c "import pstats; pstats.Stats('$out/sweep.prof').sort_stats('tottime').print_stats(45)"
+    b 30  python3 -c "import pstats; pstats.Stats('$out/sweep.prof').sort_stats('cumulative').print_stats(60)"
+    b 100 python3 benchmarks/fluid_device.py --device cuda:0 --scenes 1 64 --repeats 20 --parts
+    ;;
   tests) # the CUDA paths of the suite (CPU against CUDA)
     b 400 python3 -m pytest -q -x -k "cuda" -p no:cacheprovider tests --deselect tests/test_kill_resume.py
     ;;
