@@ -81,6 +81,9 @@ def main(argv=None) -> int:
     parser.add_argument("--store-thread", choices=["auto", "on", "off"], default="auto",
                         help="full chunks of the stores on a worker thread (ZarrWriter background; auto: on CUDA)")
     parser.add_argument("--profile", default=None, help="cProfile the last chunk length's run into this file")
+    parser.add_argument("--no-slope", action="store_true",
+                        help="skip the run of half the substeps (the slope projection: what grows with the duration, "
+                             "a backlog of the stores' worker included, against what a run costs once)")
     add_block_chunk_arguments(parser)
     args = parser.parse_args(argv)
     background = {"auto": None, "on": True, "off": False}[args.store_thread]
@@ -119,16 +122,26 @@ def main(argv=None) -> int:
             loop = wall - end  # the chunks, without the run's end
             host = (loop - t["fluid"] - t["output"]) / chunks
             q = (_q_star(stores / "p0000.zarr"), _q_star(stores / f"p{len(scenes) - 1:04d}.zarr")) if stores else (math.nan, math.nan)
+            slope = math.nan
+            if not args.no_slope:  # the same run of half the substeps, fresh stores: the wall per substep
+                half_stores = None if stores is None else Path(tmp) / f"c{chunk}-half"
+                if half_stores is not None:
+                    half_stores.mkdir()
+                half = steps // 2
+                _, _, half_wall, _ = _ensemble(scenes, half, half_stores, first, None, background)
+                slope = (wall - half_wall) / (steps - half)
+            total = int(round(spec.duration / dt))
             rows.append((chunk, wall, t["dem"], t["fluid"], t["output"], t["rebuild"], end, chunks, host * 1e3,
-                         loop * spec.duration / args.duration + end, *q))
+                         loop * spec.duration / args.duration + end, wall + slope * (total - steps), *q))
             print(f"chunk_steps {chunk}: {wall:.1f} s", flush=True)
     print()
     print("| chunk_steps | wall [s] | DEM [s] | fluid [s] | output [s] | rebuild [s] | run's end [s] | chunks "
-          f"| ms per chunk (no fluid, output) | projected {spec.duration:g} s per point [min] | q* first | q* last |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+          f"| ms per chunk (no fluid, output) | projected {spec.duration:g} s per point [min]: chunks scaled, end once "
+          "| the same from the slope between a half and a full run [min] | q* first | q* last |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for r in rows:
         print(f"| {r[0]} | {r[1]:.2f} | {r[2]:.2f} | {r[3]:.2f} | {r[4]:.2f} | {r[5]:.2f} | {r[6]:.2f} | {r[7]} | "
-              f"{r[8]:.3f} | {r[9] / 60:.1f} | {r[10]:.4g} | {r[11]:.4g} |")
+              f"{r[8]:.3f} | {r[9] / 60:.1f} | {r[10] / 60:.1f} | {r[11]:.4g} | {r[12]:.4g} |")
     return 0
 
 
