@@ -184,3 +184,41 @@ def test_an_event_overflow_without_a_copy_stops_every_scene_with_a_status(device
     stopped = ens._take_events()
     assert len(stopped) == 3 and all(run.status is RunStatus.OVERFLOW for run in stopped)
     assert f"capacity {ens.records.event_capacity}" in stopped[0].message and "step 100" in stopped[0].message
+
+
+def test_the_outputs_read_each_device_array_once_for_all_scenes(monkeypatch, tmp_path):
+    """At an output step every scene's writers take their rows from one host copy of each array (the store
+    identity above shows the rows are the same): the device reads of three scenes' outputs are those of one."""
+    import warp as wp
+
+    reads = []
+    original = wp.array.numpy
+
+    def counting(self):
+        reads.append(self.shape)
+        return original(self)
+
+    def outputs_reads(scenes):
+        ens = Ensemble(scenes)
+        ens.attach_all([ZarrWriter(tmp_path / f"{len(scenes)}-{k}.zarr") for k in range(len(scenes))])
+        ens.run(steps=scenes[0].numerics.chunk_steps)  # compile, the first outputs
+        seen = []
+        write = type(ens.runs[0])._write_outputs
+
+        def watched(run):
+            before = len(reads)
+            write(run)
+            seen.append(len(reads) - before)
+
+        monkeypatch.setattr(type(ens.runs[0]), "_write_outputs", watched)
+        monkeypatch.setattr(wp.array, "numpy", counting)
+        interval = ens.runs[0].writers[0].every_steps
+        ens.run(steps=interval)
+        monkeypatch.undo()
+        ens.close()
+        return seen
+
+    scenes = three_scenes()
+    one, three = outputs_reads(scenes[:1]), outputs_reads(scenes)
+    assert sum(one) > 3  # the outputs read the device
+    assert sum(three) == sum(one)  # the second and third scenes read nothing more

@@ -107,6 +107,9 @@ class Ensemble:
         self.stepper = Stepper(m, self.neighbours, self.records, self._fluid_structs[0], check_stability, scenes=self.scenes_struct)
         self._replay = m.state() if scenes[0].output.collisions else None
         self._rebuild_due = np.ones(len(scenes), dtype=bool)
+        #: during the outputs of a chunk's end: host copies of whole device arrays, read once for every scene's
+        #: writers (SceneRun._host); None otherwise
+        self._output_cache: dict | None = None
         self._events_pending = 0  # events the last chunk emitted
         self._interrupts = Interrupts()  # of the last run() call: torn when a second Ctrl-C stopped a chunk midway
         self.results: list[RunResult] = []
@@ -409,8 +412,12 @@ class Ensemble:
                     if wet and self.step % self.scenes[0].fluid.update_interval == 0:
                         self._freeze(self._fluid_updates(self._active()))
                     t0 = time.perf_counter()
-                    for run in self._active():
-                        run._write_outputs()
+                    self._output_cache = {}  # every scene's writers read the same arrays: each read once
+                    try:
+                        for run in self._active():
+                            run._write_outputs()
+                    finally:
+                        self._output_cache = None
                     self._checkpoint(self._active(), final=False)
                     self.timings["output"] += time.perf_counter() - t0
                     if bar is not None:

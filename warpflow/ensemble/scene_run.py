@@ -83,8 +83,22 @@ class SceneRun:
         return _MobileSlice(self._ensemble.state, self._mobile)
 
     # ------------------------------------------------------------------ state (float64 copies)
+    def _host(self, array: wp.array):
+        """A host copy of the whole ``array`` while the ensemble writes its outputs (read once for all scenes:
+        one device round trip instead of one a scene), else None."""
+        cache = self._ensemble._output_cache
+        if cache is None:
+            return None
+        host = cache.get(id(array))
+        if host is None:
+            host = cache[id(array)] = array.numpy().copy()
+        return host
+
     def _rows(self, array: wp.array) -> np.ndarray:
         part = self._mobile
+        host = self._host(array)
+        if host is not None:
+            return host[part].astype(np.float64)
         if part.stop == part.start:
             return np.zeros((0, *array.numpy().shape[1:]), dtype=np.float64)
         return array[part].numpy().astype(np.float64)
@@ -92,7 +106,10 @@ class SceneRun:
     def image_counts(self) -> np.ndarray:
         """Periodic images crossed along x by each of this scene's mobile particles (N,) int32."""
         part = self._mobile
-        return self._ensemble.records.images.numpy()[part.start:part.stop].copy()
+        host = self._host(self._ensemble.records.images)
+        if host is None:
+            host = self._ensemble.records.images.numpy()
+        return host[part.start:part.stop].copy()
 
     def positions(self) -> np.ndarray:
         """Mobile particle centres (N, 2) [m]."""
@@ -149,7 +166,12 @@ class SceneRun:
         if part.stop == part.start:
             return self._rows(array)
         view = array[part]
-        values = view.numpy().astype(np.float64)
+        host = self._host(array)
+        if host is not None:  # the outputs' copy of all scenes' rows: this scene's, then zeroed there too
+            values = host[part].astype(np.float64)
+            host[part] = 0
+        else:
+            values = view.numpy().astype(np.float64)
         view.zero_()
         return values
 
