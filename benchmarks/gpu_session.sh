@@ -55,6 +55,14 @@ case $section in
     b 30  python3 -c "import pstats; pstats.Stats('$out/sweep.prof').sort_stats('cumulative').print_stats(60)"
     b 100 python3 benchmarks/fluid_device.py --device cuda:0 --scenes 1 64 --repeats 20 --parts
     ;;
+  final) # issue 12 at this session's end: the sweep projection (slope), the device pass, the 64-scene ensemble
+    b 150 python3 benchmarks/sweep_ensemble.py --device cuda:0 --duration 0.1 --chunk-steps 50
+    b 60  python3 benchmarks/fluid_device.py --device cuda:0 --scenes 1 64 --repeats 20 --parts
+    b 60  python3 benchmarks/ensemble_throughput.py --device cuda:0 --scenes 64 --steps 4000
+    b 60  python3 benchmarks/ensemble_throughput.py --device cuda:0 --scenes 64 --steps 4000 --grain-pass host
+    b 60  python3 benchmarks/preset_speed.py --device cuda:0 --preset paper-tau1.0 --duration 0.3
+    b 150 python3 -m pytest -q -x -p no:cacheprovider tests/fluid/test_fluid_device_grains.py tests/ensemble -k "cuda or grain or once"
+    ;;
   tests) # the CUDA paths of the suite (CPU against CUDA)
     b 400 python3 -m pytest -q -x -k "cuda" -p no:cacheprovider tests --deselect tests/test_kill_resume.py
     ;;
