@@ -228,6 +228,7 @@ class BatchProblem:
     def _set_layout(self, S, L, F, P, layers):
         """Store the per-scene, per-layer, per-face and per-particle arrays and derive the index arrays."""
         self.scene, self.layer, self.face = S, L, F
+        self.__dict__.pop("_layer_slices", None)
         self.count = S["M"].size
         self.layers = layers
         M = self.layer_count = S["M"]
@@ -290,6 +291,13 @@ class BatchProblem:
     def segment_max(self, values: np.ndarray) -> np.ndarray:
         """np.max of each scene's layers (B,)."""
         return np.maximum.reduceat(values, self.lay_off)
+
+    def layer_slices(self) -> list:
+        """:meth:`scene_layers` of every scene (made once)."""
+        slices = self.__dict__.get("_layer_slices")
+        if slices is None:
+            slices = self._layer_slices = [self.scene_layers(s) for s in range(self.count)]
+        return slices
 
     def scene_layers(self, s: int) -> slice:
         a = int(self.lay_off[s])

@@ -292,11 +292,11 @@ class _BatchNewton:
             self.BU, self.BR, self.BJ, self.BD, self.best_norm)
         self.U[mask], self.R[mask], self.J[:, mask], self.D[mask] = U[mask], R[mask], J[:, mask], D[mask]
         self.norm[scenes] = norm[scenes]
-        for s, step in zip(scenes, steps):
-            step = float(step)
-            self.smallest[s] = min(float(self.smallest[s]), step)
+        steps = np.asarray(steps, dtype=np.float64)
+        self.smallest[scenes] = np.minimum(self.smallest[scenes], steps)  # min(smallest, step), per scene
+        for s, step, value in zip(scenes.tolist(), steps.tolist(), self.norm[scenes].tolist()):
             self.steps[s].append(step)
-            self.history[s].append(float(self.norm[s]))
+            self.history[s].append(value)
         self.iterations[scenes] += 1
         self.phase[scenes] = _READY
 
@@ -410,8 +410,8 @@ class _BatchNewton:
         self.TR[layers], self.TJ[:, layers], self.TD[layers] = R, J, sub.reaction
         self.tnorm = np.zeros(self.problem.count)
         self.tnorm[pending] = sub.segment_max(np.abs(R))
-        slope = np.array([-float(np.dot(R[sub.scene_layers(k)], self.delta[self.slices[s]]))
-                          for k, s in enumerate(pending)])
+        delta, slices = self.delta, self.slices
+        slope = np.array([-float(np.dot(R[part], delta[slices[s]])) for part, s in zip(sub.layer_slices(), pending)])
         norm, slope0, step = self.tnorm[pending], self.slope0[pending], self.step[pending]
         finite = np.isfinite(norm) & np.isfinite(slope)
         first = self.phase[pending] == _FIRST
