@@ -127,6 +127,9 @@ VARIANTS = {
     "yade-full-half-beta": ({"contact": "yade-sixth-walls"}, None, None,
                             "the reference model with the grains' side-wall friction at half the mean-offset load "
                             "fraction, beta = (W - d)/(6 d): a sensitivity of the bed's creep to beta"),
+    "yade-full-quarter-beta": ({"contact": "yade-twelfth-walls"}, None, None,
+                               "the reference model with the grains' side-wall friction at a quarter of the "
+                               "mean-offset load fraction, beta = (W - d)/(12 d): the sensitivity between 0 and half"),
     "paper-contact": ({"contact": "paper"}, None, None,
                       "the validation scene's contact law until the eighth session: k_s = 2/7 k_n, a tangential "
                       "dashpot with the normal mode's damping ratio kept during gross slip (eq 2), no clamp"),
@@ -138,7 +141,8 @@ VARIANTS = {
 
 
 #: the reference code's contact law (marker -> the grains' side-wall load fraction beta with mu_w = 0.4; 0: none)
-_YADE_WALL_LOAD = {"yade": 0.0, "yade-third-walls": 0.5 / 18.0, "yade-sixth-walls": 0.5 / 36.0}
+_YADE_WALL_LOAD = {"yade": 0.0, "yade-third-walls": 0.5 / 18.0, "yade-sixth-walls": 0.5 / 36.0,
+                   "yade-twelfth-walls": 0.5 / 72.0}
 
 
 def variant_scene(variant: str, run: int, length: int, seed: int, device: str = "cpu"):
