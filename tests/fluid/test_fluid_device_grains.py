@@ -175,3 +175,20 @@ def test_reused_buffers_leave_nothing_behind():
         assert np.array_equal(a.velocity.view(np.uint64), b.velocity.view(np.uint64))
         assert a.residual_history == b.residual_history
     assert any(not np.array_equal(a.velocity, c.velocity) for a, c in zip(first, between))
+
+
+def test_a_paper_scenes_update_and_the_benchmark():
+    """benchmarks/fluid_device.py on a real update (two paper scenes, warm-started): the device pass's profiles
+    within round-off of numpy's with the same Newton steps, and every part of an evaluation timed."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    import fluid_device
+
+    result = fluid_device.measure(2, "cpu", 1)
+    assert result["same_steps"] and result["diff"] <= 1e-12 and result["newton"] >= 1.0
+    assert result["grains"] > 1000 and result["calls"] >= 2
+    parts = fluid_device.evaluation_parts(1, "cpu", repeats=2)
+    assert set(parts) >= {"grain terms", "slot partials", "slot sums", "whole evaluation", "build (layers + setup)"}
+    assert all(value > 0.0 for value in parts.values())
