@@ -175,6 +175,8 @@ def test_reused_buffers_leave_nothing_behind():
         assert np.array_equal(a.velocity.view(np.uint64), b.velocity.view(np.uint64))
         assert a.residual_history == b.residual_history
     assert any(not np.array_equal(a.velocity, c.velocity) for a, c in zip(first, between))
+    device_grains.clear_pool()
+    assert not device_grains._POOL
 
 
 def test_a_paper_scenes_update_and_the_benchmark():

@@ -35,7 +35,8 @@ from warpflow.fluid.checks import check_particles
 from warpflow.fluid.residual import FluidProblem
 from warpflow.kernels import fluid_grains as kernels
 
-__all__ = ["DeviceBatchProblem", "DeviceGrains", "GRAIN_PASS", "DRAG_LAW_CODES", "grain_device", "scalar_problem"]
+__all__ = ["DeviceBatchProblem", "DeviceGrains", "GRAIN_PASS", "DRAG_LAW_CODES", "clear_pool", "grain_device",
+           "scalar_problem"]
 
 #: Where the fluid solve's per-grain pass runs: None (default) on the device of a CUDA run and on the host for a
 #: CPU run, "host" always on the host, "device" always on the run's device (the CPU device included: the tests).
@@ -100,9 +101,16 @@ class _Buffers:
         self.launches: dict = {}
 
 
-#: Free buffers by (device, grains, slots, scenes): taken by a DeviceGrains, given back by its release().
+#: Free buffers by (device, grains, slots, scenes): taken by a DeviceGrains, given back by its release().  A run
+#: uses one set at a time; the last set of each size stays here after the run (about 100 bytes a grain) until
+#: :func:`clear_pool`.
 _POOL: dict = {}
 _POOL_DEPTH = 2
+
+
+def clear_pool() -> None:
+    """Free the pooled device buffers of the solves done so far (they are made again when needed)."""
+    _POOL.clear()
 
 
 class DeviceGrains:
