@@ -102,7 +102,7 @@ class _Buffers:
 
 
 #: Free buffers by (device, grains, slots, scenes): taken by a DeviceGrains, given back by its release().  A run
-#: uses one set at a time; the last set of each size stays here after the run (about 100 bytes a grain) until
+#: uses one set at a time; the last set of each size stays here after the run (about 140 bytes a grain) until
 #: :func:`clear_pool`.
 _POOL: dict = {}
 _POOL_DEPTH = 2
