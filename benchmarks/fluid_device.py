@@ -126,7 +126,7 @@ def evaluation_parts(count: int, device: str, repeats: int = 200) -> dict:
     velocity = np.zeros(grains.slots)
     grains.slot_sums(velocity, True)  # records the launches
     b = grains.buffers
-    terms, partials, sums = b.launches[True]
+    terms, (partials, sums) = grains._terms_launches[True], b.launches[True]
     parts = {
         "host write": lambda: b.host_velocity.numpy().__setitem__(slice(None), velocity),
         "copy in": lambda: wp.copy(b.velocity, b.host_velocity),

@@ -12,7 +12,7 @@ of a batch, so that only per-layer arrays cross to the host.
   its two layers (a scene's slot ``face_off`` is its bed wall, ``face_off + 1
   + j`` its layer j; grains that feel no fluid get the sentinel ``slots``).
 - :func:`segment_bounds`: after a stable sort of the keys, each slot's range.
-- every evaluation, :func:`grain_terms` (a thread per grain and layer share),
+- every evaluation, :func:`grain_terms_kernel`'s (a thread per grain and layer share),
   :func:`slot_partials` (``LANES`` threads per slot) and :func:`slot_sums` (a
   thread per slot): the sum, in a fixed order over the grains' order, of
   ``w_lo F`` of the grains whose lower layer is the slot and ``w_hi F`` of
@@ -21,36 +21,14 @@ of a batch, so that only per-layer arrays cross to the host.
   atomics: the sums do not depend on the launch, and a scene's sums do not
   depend on the other scenes of the batch.
 
-Drag laws (codes of ``DRAG_LAW_CODES`` in :mod:`warpflow.fluid.device_grains`):
-0 none, 1 constant, 2 dallavalle, 3 dallavalle_linear, 4 schiller_naumann;
-``g = C_D |w|`` and ``s dg/ds`` as ``warpflow.fluid.batch_problem``'s.
+The drag law is chosen when the grain-share kernel is built
+(:func:`grain_terms_kernel`, one per law of :data:`warpflow.kernels.drag.DRAG_LAWS`):
+``g = C_D |w|`` and ``s dg/ds`` as ``warpflow.fluid.batch_problem``'s, with the
+law's per-scene constants (``warpflow.fluid.batch_problem.drag_law_constants``)
+in the table's columns LAW_1 ... LAW_3.
 """
 
 import warp as wp
-
-
-@wp.func
-def speed_product(law: int, speed: wp.float64, c1: wp.float64, c2: wp.float64, c3: wp.float64) -> wp.vec2d:
-    """(C_D(s) s, s d(C_D s)/ds) of the drag law at slip speed s (eq 10); c1..c3 the law's scene constants."""
-    zero = wp.float64(0.0)
-    if law == 1:  # constant: c1 = C_D
-        g = c1 * speed
-        return wp.vec2d(g, g)
-    if law == 2:  # dallavalle: c1 = 4.8 sqrt(nu/d)
-        root = wp.sqrt(speed)
-        base = wp.float64(0.63) * root + c1
-        return wp.vec2d(base * base, wp.float64(0.63) * root * base)
-    if law == 3:  # dallavalle_linear: c1 = 24.4 nu/d
-        return wp.vec2d(wp.float64(0.44) * speed + c1, wp.float64(0.44) * speed)
-    if law == 4:  # schiller_naumann: c1 = d/nu, c2 = 24 nu/d, c3 = c2 0.15 0.687
-        reynolds = speed * c1
-        power = wp.pow(reynolds, wp.float64(0.687))
-        g_laminar = c2 * (wp.float64(1.0) + wp.float64(0.15) * power)
-        g_turbulent = wp.float64(0.44) * speed
-        if reynolds < wp.float64(1000.0) and g_laminar > g_turbulent:
-            return wp.vec2d(g_laminar, c3 * power)
-        return wp.vec2d(g_turbulent, g_turbulent)
-    return wp.vec2d(zero, zero)
 
 
 @wp.func
@@ -147,57 +125,94 @@ def segment_bounds(keys: wp.array(dtype=wp.int32), count: int, slots: int,
         end[key] = i + 1
 
 
-@wp.func
-def grain_drag(g: int, velocity: wp.array(dtype=wp.float64), grains: wp.array2d(dtype=wp.float64),
-               slot_lo: wp.array(dtype=wp.int32), slot_hi: wp.array(dtype=wp.int32),
-               weight_lo: wp.array(dtype=wp.float64), weight_hi: wp.array(dtype=wp.float64),
-               factor: wp.array(dtype=wp.float64), grain_scene: wp.array(dtype=wp.int32), law: int,
-               table: wp.array2d(dtype=wp.float64)) -> wp.vec2d:
-    """(F, dF/dU) of grain g at the extended velocity (eq 10; F = a C_D H |w| w_x / (L dy W))."""
-    wl = weight_lo[g]
-    wh = weight_hi[g]
-    v = grains[2, g]
-    relative = wl * velocity[slot_lo[g]] + wh * velocity[slot_hi[g]] - grains[1, g]
-    speed = wp.sqrt(relative * relative + v * v)
-    s = grain_scene[g]
-    gs = speed_product(law, speed, table[s, LAW_1], table[s, LAW_2], table[s, LAW_3])
-    cos2 = wp.float64(0.0)
-    if speed > wp.float64(0.0):
-        cos2 = (relative / speed) * (relative / speed)
-    return wp.vec2d(factor[g] * gs[0] * relative, factor[g] * (gs[0] + gs[1] * cos2))
+def make_speed_product(drag_law: str):
+    """``speed_product(s, c1, c2, c3)``: (C_D(s) s, s d(C_D s)/ds) of ``drag_law`` at slip speed s (eq 10); c1..c3
+    the law's scene constants (constant: C_D; dallavalle: 4.8 sqrt(nu/d); dallavalle_linear: 24.4 nu/d;
+    schiller_naumann: d/nu, 24 nu/d, 24 nu/d 0.15 0.687)."""
+
+    @wp.func
+    def speed_product(speed: wp.float64, c1: wp.float64, c2: wp.float64, c3: wp.float64) -> wp.vec2d:
+        if wp.static(drag_law == "constant"):
+            g = c1 * speed
+            return wp.vec2d(g, g)
+        elif wp.static(drag_law == "dallavalle"):
+            root = wp.sqrt(speed)
+            base = wp.float64(0.63) * root + c1
+            return wp.vec2d(base * base, wp.float64(0.63) * root * base)
+        elif wp.static(drag_law == "dallavalle_linear"):
+            return wp.vec2d(wp.float64(0.44) * speed + c1, wp.float64(0.44) * speed)
+        elif wp.static(drag_law == "schiller_naumann"):
+            reynolds = speed * c1
+            power = wp.pow(reynolds, wp.float64(0.687))
+            g_laminar = c2 * (wp.float64(1.0) + wp.float64(0.15) * power)
+            g_turbulent = wp.float64(0.44) * speed
+            if reynolds < wp.float64(1000.0) and g_laminar > g_turbulent:
+                return wp.vec2d(g_laminar, c3 * power)
+            return wp.vec2d(g_turbulent, g_turbulent)
+        else:  # "none"
+            return wp.vec2d(wp.float64(0.0), wp.float64(0.0))
+
+    return speed_product
 
 
-@wp.kernel
-def grain_terms(velocity: wp.array(dtype=wp.float64), grains: wp.array2d(dtype=wp.float64),
-                slot_lo: wp.array(dtype=wp.int32), slot_hi: wp.array(dtype=wp.int32),
-                weight_lo: wp.array(dtype=wp.float64), weight_hi: wp.array(dtype=wp.float64),
-                factor: wp.array(dtype=wp.float64), pair: wp.array(dtype=wp.int32),
-                grain_scene: wp.array(dtype=wp.int32), law: int, table: wp.array2d(dtype=wp.float64),
-                order_lo: wp.array(dtype=wp.int32), order_hi: wp.array(dtype=wp.int32), touching: int,
-                jacobian: int, terms: wp.array2d(dtype=wp.float64)):
-    """Each grain's shares at its places in the two sorted orders (a thread per place): terms[0..2, n] = w_lo F,
-    w_lo^2 dF/dU, w_lo w_hi dF/dU (0 unless it spans two layers) of grain order_lo[n]; terms[3..4, n] = w_hi F,
-    w_hi^2 dF/dU of grain order_hi[n - touching] (n >= touching)."""
-    n = wp.tid()
-    if n < touching:
-        g = order_lo[n]
-        f = grain_drag(g, velocity, grains, slot_lo, slot_hi, weight_lo, weight_hi, factor, grain_scene, law, table)
+_GRAIN_TERMS: dict = {}
+
+
+def grain_terms_kernel(drag_law: str):
+    """The grain-share kernel of ``drag_law`` (built once a law): a thread per place n of the two sorted orders.
+
+    terms[0..2, n] = w_lo F, w_lo^2 dF/dU, w_lo w_hi dF/dU (0 unless it spans two layers) of grain order_lo[n]
+    (n < touching); terms[3..4, m] = w_hi F, w_hi^2 dF/dU of grain order_hi[m], m = n - touching; F = a C_D H |w|
+    w_x / (L dy W) at the extended velocity (eq 10)."""
+    kernel = _GRAIN_TERMS.get(drag_law)
+    if kernel is not None:
+        return kernel
+    speed_product = make_speed_product(drag_law)
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def grain_terms(velocity: wp.array(dtype=wp.float64), grains: wp.array2d(dtype=wp.float64),
+                    slot_lo: wp.array(dtype=wp.int32), slot_hi: wp.array(dtype=wp.int32),
+                    weight_lo: wp.array(dtype=wp.float64), weight_hi: wp.array(dtype=wp.float64),
+                    factor: wp.array(dtype=wp.float64), pair: wp.array(dtype=wp.int32),
+                    grain_scene: wp.array(dtype=wp.int32), table: wp.array2d(dtype=wp.float64),
+                    order_lo: wp.array(dtype=wp.int32), order_hi: wp.array(dtype=wp.int32), touching: int,
+                    jacobian: int, terms: wp.array2d(dtype=wp.float64)):
+        n = wp.tid()
+        lower = n < touching
+        m = n  # the place in its order
+        row = 0  # the first row of its shares
+        if not lower:
+            m = n - touching
+            row = 3
+        g = order_lo[m]
+        if not lower:
+            g = order_hi[m]
         wl = weight_lo[g]
-        terms[0, n] = wl * f[0]
-        if jacobian != 0:
-            terms[1, n] = wl * wl * f[1]
-            off = wp.float64(0.0)
-            if pair[g] != 0:
-                off = wl * weight_hi[g] * f[1]
-            terms[2, n] = off
-    else:
-        m = n - touching
-        g = order_hi[m]
-        f = grain_drag(g, velocity, grains, slot_lo, slot_hi, weight_lo, weight_hi, factor, grain_scene, law, table)
         wh = weight_hi[g]
-        terms[3, m] = wh * f[0]
+        v = grains[2, g]
+        relative = wl * velocity[slot_lo[g]] + wh * velocity[slot_hi[g]] - grains[1, g]
+        speed = wp.sqrt(relative * relative + v * v)
+        s = grain_scene[g]
+        gs = speed_product(speed, table[s, LAW_1], table[s, LAW_2], table[s, LAW_3])
+        w = wl
+        if not lower:
+            w = wh
+        force = factor[g] * gs[0] * relative
+        terms[row, m] = w * force
         if jacobian != 0:
-            terms[4, m] = wh * wh * f[1]
+            cos2 = wp.float64(0.0)
+            if speed > wp.float64(0.0):
+                cos2 = (relative / speed) * (relative / speed)
+            slope = factor[g] * (gs[0] + gs[1] * cos2)
+            terms[row + 1, m] = w * w * slope
+            if lower:
+                off = wp.float64(0.0)
+                if pair[g] != 0:
+                    off = wl * wh * slope
+                terms[2, m] = off
+
+    _GRAIN_TERMS[drag_law] = grain_terms
+    return grain_terms
 
 
 #: partial sums a slot's shares are split into (lane l takes the shares l, l + LANES, ...): LANES short chains of
@@ -205,38 +220,46 @@ def grain_terms(velocity: wp.array(dtype=wp.float64), grains: wp.array2d(dtype=w
 LANES = 8
 
 
+@wp.func
+def lane_sums(terms: wp.array2d(dtype=wp.float64), row: int, rows: int, start: int, end: int,
+              lane: int) -> wp.vec3d:
+    """The sums of rows ``row`` ... ``row + rows - 1`` (at most 3; the others 0) of ``terms`` over the places
+    start + lane, start + lane + LANES, ... below ``end``, in that order, in one pass."""
+    first = wp.float64(0.0)
+    second = wp.float64(0.0)
+    third = wp.float64(0.0)
+    n = start + lane
+    while n < end:
+        first += terms[row, n]
+        if rows > 1:
+            second += terms[row + 1, n]
+        if rows > 2:
+            third += terms[row + 2, n]
+        n += LANES
+    return wp.vec3d(first, second, third)
+
+
 @wp.kernel
 def slot_partials(terms: wp.array2d(dtype=wp.float64), start_lo: wp.array(dtype=wp.int32),
                   end_lo: wp.array(dtype=wp.int32), start_hi: wp.array(dtype=wp.int32),
                   end_hi: wp.array(dtype=wp.int32), jacobian: int, partials: wp.array2d(dtype=wp.float64)):
-    """Thread (slot k, lane l): the sums over the shares start + l, start + l + LANES, ... of the slot's lower-layer
-    and upper-layer ranges of :func:`grain_terms` (partials[0..4, k LANES + l], the rows of ``terms``)."""
+    """Thread (slot k, lane l): the lane's sums of the slot's lower-layer (rows 0-2 of ``terms``) and upper-layer
+    (rows 3-4) shares into partials[row, k LANES + l]; without the Jacobian its rows (1, 2, 4) are 0."""
     t = wp.tid()
     k = t // LANES
     lane = t - k * LANES
-    force_lo = wp.float64(0.0)
-    slope_lo = wp.float64(0.0)
-    off = wp.float64(0.0)
-    n = start_lo[k] + lane
-    while n < end_lo[k]:
-        force_lo += terms[0, n]
-        if jacobian != 0:
-            slope_lo += terms[1, n]
-            off += terms[2, n]
-        n += LANES
-    force_hi = wp.float64(0.0)
-    slope_hi = wp.float64(0.0)
-    n = start_hi[k] + lane
-    while n < end_hi[k]:
-        force_hi += terms[3, n]
-        if jacobian != 0:
-            slope_hi += terms[4, n]
-        n += LANES
-    partials[0, t] = force_lo
-    partials[1, t] = slope_lo
-    partials[2, t] = off
-    partials[3, t] = force_hi
-    partials[4, t] = slope_hi
+    lower_rows = 1
+    upper_rows = 1
+    if jacobian != 0:
+        lower_rows = 3
+        upper_rows = 2
+    lower = lane_sums(terms, 0, lower_rows, start_lo[k], end_lo[k], lane)
+    upper = lane_sums(terms, 3, upper_rows, start_hi[k], end_hi[k], lane)
+    partials[0, t] = lower[0]
+    partials[1, t] = lower[1]
+    partials[2, t] = lower[2]
+    partials[3, t] = upper[0]
+    partials[4, t] = upper[1]
 
 
 @wp.kernel

@@ -31,7 +31,7 @@ from warpflow.fluid.drag import hindrance_factor
 from warpflow.fluid.interpolation import interpolation_weights
 from warpflow.fluid.walls import DEAN_COEFFICIENT, yade_wall_stress
 
-__all__ = ["BatchProblem", "ranges"]
+__all__ = ["BatchProblem", "drag_law_constants", "ranges"]
 
 _WALL_CODES = {"none": 0, "laminar": 1, "smooth": 2, "yade_natural_log": 3}
 
@@ -71,6 +71,7 @@ class BatchProblem:
         layer_count, particle_count: (B,) M_s and the touching particles N_s.
         lay_off, face_off, part_off: (B,) first layer / face / particle of each scene.
         lay_scene: (sum M,) the scene of each layer.
+        scene_slices: scene s's layers, ``slice(lay_off[s], lay_off[s] + M_s)``.
     """
 
     # ------------------------------------------------------------------ construction
@@ -87,7 +88,8 @@ class BatchProblem:
             scenes with :meth:`take`.
         """
         self, S, L, F = cls._build_layers(params, concentration, source)
-        params, count, M, above, C = self.params, self.count, S["M"], params[0].above_surface, L["C"]
+        params, count, M, C = self.params, self.count, S["M"], L["C"]
+        above = params[0].above_surface
         per_scene = _per_scene
         # particles: the interpolation weights on each scene's grid, then those touching the fluid
         raw = np.array([y.size for y in particle_y], dtype=np.int64)
@@ -112,17 +114,8 @@ class BatchProblem:
         denominator = per_scene([p.periodic_length * p.layer_height * p.width for p in params])[p_scene]
         P["factor"] = per_scene([p.drag_prefactor for p in params])[p_scene] * hindrance / denominator
         P["pair"] = (P["jl"] >= 0) & (P["jh"] == P["jl"] + 1)
-        if self.law == "constant":
-            P["cd"] = per_scene([p.drag_coefficient for p in params])[p_scene]
-        elif self.law == "dallavalle":
-            P["stokes"] = per_scene([4.8 * math.sqrt(p.kinematic_viscosity / p.diameter) for p in params])[p_scene]
-        elif self.law == "dallavalle_linear":
-            P["stokes"] = per_scene([24.4 * p.kinematic_viscosity / p.diameter for p in params])[p_scene]
-        elif self.law == "schiller_naumann":
-            P["reynolds"] = per_scene([p.diameter / p.kinematic_viscosity for p in params])[p_scene]
-            stokes = [24.0 * p.kinematic_viscosity / p.diameter for p in params]
-            P["stokes"] = per_scene(stokes)[p_scene]
-            P["stokes_slope"] = per_scene([s * 0.15 * 0.687 for s in stokes])[p_scene]
+        for name, values in zip(_LAW_CONSTANT_NAMES.get(self.law, ()), drag_law_constants(self.law, params)):
+            P[name] = per_scene(values)[p_scene]
         self._set_layout(S, L, F, P, self.layers)
         return self, errors
 
@@ -228,7 +221,6 @@ class BatchProblem:
     def _set_layout(self, S, L, F, P, layers):
         """Store the per-scene, per-layer, per-face and per-particle arrays and derive the index arrays."""
         self.scene, self.layer, self.face = S, L, F
-        self.__dict__.pop("_layer_slices", None)
         self.count = S["M"].size
         self.layers = layers
         M = self.layer_count = S["M"]
@@ -237,6 +229,7 @@ class BatchProblem:
         self.lay_scene = np.repeat(np.arange(self.count), M)
         self.face_scene = np.repeat(np.arange(self.count), M + 1)
         self.ext = self.face_off[self.lay_scene] + L["j"] + 1
+        self.scene_slices = [slice(a, a + m) for a, m in zip(self.lay_off.tolist(), M.tolist())]
         self.nonlast = np.flatnonzero(L["j"] < M[self.lay_scene] - 1)
         self.surface = self.face_off + M
         self.viscous_faces = _where_index(S["viscous"][self.face_scene])
@@ -292,16 +285,8 @@ class BatchProblem:
         """np.max of each scene's layers (B,)."""
         return np.maximum.reduceat(values, self.lay_off)
 
-    def layer_slices(self) -> list:
-        """:meth:`scene_layers` of every scene (made once)."""
-        slices = self.__dict__.get("_layer_slices")
-        if slices is None:
-            slices = self._layer_slices = [self.scene_layers(s) for s in range(self.count)]
-        return slices
-
     def scene_layers(self, s: int) -> slice:
-        a = int(self.lay_off[s])
-        return slice(a, a + int(self.layer_count[s]))
+        return self.scene_slices[s]
 
     def scene_faces(self, s: int) -> slice:
         a = int(self.face_off[s])
@@ -474,6 +459,27 @@ class BatchProblem:
         running = self.segment_cumsum(rates[self.ext[nonlast]], self.lay_scene[nonlast], L["j"][nonlast])
         velocity[nonlast + 1] = velocity[self.lay_off][self.lay_scene[nonlast]] + running * L["dy"][nonlast]
         return velocity
+
+
+#: the names of :func:`drag_law_constants`' lists in a problem's per-particle arrays, by law
+_LAW_CONSTANT_NAMES = {"constant": ("cd",), "dallavalle": ("stokes",), "dallavalle_linear": ("stokes",),
+                       "schiller_naumann": ("reynolds", "stokes", "stokes_slope")}
+
+
+def drag_law_constants(law: str, params) -> tuple:
+    """The drag law's per-scene constants of ``drag.drag_speed_product`` (one list per constant, a value per scene):
+    constant C_D; dallavalle 4.8 sqrt(nu/d); dallavalle_linear 24.4 nu/d; schiller_naumann d/nu, 24 nu/d and
+    24 nu/d 0.15 0.687; none ()."""
+    if law == "constant":
+        return ([p.drag_coefficient for p in params],)
+    if law == "dallavalle":
+        return ([4.8 * math.sqrt(p.kinematic_viscosity / p.diameter) for p in params],)
+    if law == "dallavalle_linear":
+        return ([24.4 * p.kinematic_viscosity / p.diameter for p in params],)
+    if law == "schiller_naumann":
+        stokes = [24.0 * p.kinematic_viscosity / p.diameter for p in params]
+        return [p.diameter / p.kinematic_viscosity for p in params], stokes, [s * 0.15 * 0.687 for s in stokes]
+    return ()
 
 
 def _per_scene(values):

@@ -235,7 +235,7 @@ class _BatchNewton:
         self.problem = problem
         params = problem.params
         count, size = problem.count, problem.lay_scene.size
-        self.slices = [problem.scene_layers(s) for s in range(count)]
+        self.slices = problem.scene_slices
         self._cache: dict = {}
         L = problem.layer
         at_rest, _ = problem.drag(np.zeros(size), with_jacobian=False)
@@ -411,7 +411,7 @@ class _BatchNewton:
         self.tnorm = np.zeros(self.problem.count)
         self.tnorm[pending] = sub.segment_max(np.abs(R))
         delta, slices = self.delta, self.slices
-        slope = np.array([-float(np.dot(R[part], delta[slices[s]])) for part, s in zip(sub.layer_slices(), pending)])
+        slope = np.array([-float(np.dot(R[part], delta[slices[s]])) for part, s in zip(sub.scene_slices, pending)])
         norm, slope0, step = self.tnorm[pending], self.slope0[pending], self.step[pending]
         finite = np.isfinite(norm) & np.isfinite(slope)
         first = self.phase[pending] == _FIRST

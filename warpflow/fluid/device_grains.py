@@ -25,26 +25,19 @@ measured) and stays.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import warp as wp
 
-from warpflow.fluid.batch_problem import BatchProblem, _where_index, ranges
+from warpflow.fluid.batch_problem import BatchProblem, _where_index, drag_law_constants, ranges
 from warpflow.fluid.checks import check_particles
 from warpflow.fluid.residual import FluidProblem
 from warpflow.kernels import fluid_grains as kernels
 
-__all__ = ["DeviceBatchProblem", "DeviceGrains", "GRAIN_PASS", "DRAG_LAW_CODES", "clear_pool", "grain_device",
-           "scalar_problem"]
+__all__ = ["DeviceBatchProblem", "DeviceGrains", "GRAIN_PASS", "clear_pool", "grain_device", "scalar_problem"]
 
 #: Where the fluid solve's per-grain pass runs: None (default) on the device of a CUDA run and on the host for a
 #: CPU run, "host" always on the host, "device" always on the run's device (the CPU device included: the tests).
 GRAIN_PASS: str | None = None
-
-#: The kernels' drag-law codes.
-DRAG_LAW_CODES = {"none": 0, "constant": 1, "dallavalle": 2, "dallavalle_linear": 3, "schiller_naumann": 4}
-
 
 def grain_device(device):
     """The Warp device of the fluid solve's grain pass for a run on ``device``, or None for the host path."""
@@ -54,21 +47,6 @@ def grain_device(device):
     if GRAIN_PASS == "host" or (GRAIN_PASS is None and not device.is_cuda):
         return None
     return device
-
-
-def _law_constants(law: str, params) -> tuple:
-    """The drag law's three per-scene constants (as BatchProblem.build computes them)."""
-    zero = [0.0] * len(params)
-    if law == "constant":
-        return [p.drag_coefficient for p in params], zero, zero
-    if law == "dallavalle":
-        return [4.8 * math.sqrt(p.kinematic_viscosity / p.diameter) for p in params], zero, zero
-    if law == "dallavalle_linear":
-        return [24.4 * p.kinematic_viscosity / p.diameter for p in params], zero, zero
-    if law == "schiller_naumann":
-        stokes = [24.0 * p.kinematic_viscosity / p.diameter for p in params]
-        return [p.diameter / p.kinematic_viscosity for p in params], stokes, [s * 0.15 * 0.687 for s in stokes]
-    return zero, zero, zero
 
 
 class _Buffers:
@@ -130,22 +108,23 @@ class DeviceGrains:
         self.device = device
         params, count = problem.params, problem.count
         raw = np.array([y.size for y in particle_y], dtype=np.int64)
-        n = self.count = int(raw.sum())
+        n = int(raw.sum())
         self.slots = slots = int(problem.face["f"].size)
-        self.law = DRAG_LAW_CODES[problem.law]
+        self._grain_terms = kernels.grain_terms_kernel(problem.law)
         self._key = (device.alias, n, slots, count)
         free = _POOL.get(self._key)
         buffers = self.buffers = free.pop() if free else _Buffers(device, n, slots, count)
         extended = np.empty(slots)
         extended[problem.ext] = problem.layer["C"]
         extended[problem.face_off] = problem.layer["C"][problem.lay_off]
-        table = np.empty((count, kernels.SCENE_COLUMNS))
+        table = np.zeros((count, kernels.SCENE_COLUMNS))  # a law's unused constants 0
         table[:, kernels.BED] = [p.bed_y for p in params]
         table[:, kernels.DY] = problem.scene["dy"]
         table[:, kernels.PREFACTOR] = [p.drag_prefactor for p in params]
         table[:, kernels.DENOMINATOR] = [p.periodic_length * p.layer_height * p.width for p in params]
         table[:, kernels.EXPONENT] = [p.hindrance_exponent for p in params]
-        for column, values in zip((kernels.LAW_1, kernels.LAW_2, kernels.LAW_3), _law_constants(problem.law, params)):
+        for column, values in zip((kernels.LAW_1, kernels.LAW_2, kernels.LAW_3),
+                                  drag_law_constants(problem.law, params)):
             table[:, column] = values
         buffers.table.assign(table)
         buffers.touching.zero_()
@@ -168,6 +147,7 @@ class DeviceGrains:
                 wp.launch(kernels.segment_bounds, dim=n, device=device, inputs=[keys, n, slots, start, end])
         self.touching = buffers.touching.numpy().astype(np.int64)
         self.total = int(self.touching.sum())  # the sorted places of the grains that feel the fluid come first
+        self._terms_launches: dict = {}  # the grain shares' launch (this update's grains), recorded once each way
 
     def release(self) -> None:
         """Give the buffers back to the pool (the solve is done with them); the grains cannot be evaluated after."""
@@ -178,32 +158,29 @@ class DeviceGrains:
             self.buffers = None
 
     def slot_sums(self, extended_velocity: np.ndarray, jacobian: bool) -> np.ndarray:
-        """(3, slots): per slot sum w F, sum w^2 dF/dU, sum w_lo w_hi dF/dU at the velocity (kernels.grain_terms, a
-        thread per grain and share; kernels.slot_partials, LANES threads per slot; kernels.slot_sums, one).
+        """(3, slots): per slot sum w F, sum w^2 dF/dU, sum w_lo w_hi dF/dU at the velocity (the law's grain-share
+        kernel, a thread per grain and share; kernels.slot_partials, LANES threads per slot; kernels.slot_sums, one).
 
         The array returned is reused by the next call."""
-        b = self.buffers
-        launches = b.launches.get(bool(jacobian))
-        if launches is None:  # recorded once per buffers: the arguments are the same arrays every evaluation
-            launches = b.launches[bool(jacobian)] = (
-                wp.launch(kernels.grain_terms, dim=max(2 * self.total, 1), device=self.device, record_cmd=True,
-                          inputs=[b.velocity, b.grains, b.slot_lo, b.slot_hi, b.weight_lo, b.weight_hi, b.factor,
-                                  b.pair, b.scene, self.law, b.table, b.order_lo, b.order_hi, self.total,
-                                  int(jacobian), b.terms]),
+        b, jacobian = self.buffers, bool(jacobian)
+        terms = self._terms_launches.get(jacobian)
+        if terms is None:
+            terms = self._terms_launches[jacobian] = wp.launch(
+                self._grain_terms, dim=2 * self.total, device=self.device, record_cmd=True,
+                inputs=[b.velocity, b.grains, b.slot_lo, b.slot_hi, b.weight_lo, b.weight_hi, b.factor, b.pair,
+                        b.scene, b.table, b.order_lo, b.order_hi, self.total, int(jacobian), b.terms])
+        sums = b.launches.get(jacobian)
+        if sums is None:  # recorded once per buffers: the same arrays every evaluation of every update
+            sums = b.launches[jacobian] = (
                 wp.launch(kernels.slot_partials, dim=self.slots * kernels.LANES, device=self.device,
                           record_cmd=True, inputs=[b.terms, b.bounds[0], b.bounds[1], b.bounds[2], b.bounds[3],
                                                    int(jacobian), b.partials]),
                 wp.launch(kernels.slot_sums, dim=self.slots, device=self.device, record_cmd=True,
                           inputs=[b.partials, b.sums]))
-        terms = launches[0]
-        if b.launches.get(("for", bool(jacobian))) != (self.total, self.law):  # this update's grains and law
-            terms.set_dim(2 * self.total)
-            terms.set_param_by_name("touching", self.total)
-            terms.set_param_by_name("law", self.law)
-            b.launches[("for", bool(jacobian))] = (self.total, self.law)
         b.host_velocity.numpy()[:] = extended_velocity
         wp.copy(b.velocity, b.host_velocity)
-        for launch in launches:
+        terms.launch()
+        for launch in sums:
             launch.launch()
         wp.copy(b.host_sums, b.sums)
         wp.synchronize_device(self.device)
@@ -236,9 +213,7 @@ class DeviceBatchProblem(BatchProblem):
 
     def _set_particles(self, S) -> None:
         self.particle_count = S["N"]
-        self.part_off = np.zeros(self.count, dtype=np.int64)
         self.dry_layers = _where_index((S["N"] == 0)[self.lay_scene])
-        self.jlo_e = np.zeros(int(S["N"].sum()))  # BatchProblem's test for "no particle at all"
 
     def take(self, scenes) -> "DeviceBatchProblem":
         scenes = np.asarray(scenes, dtype=np.int64)
@@ -258,7 +233,7 @@ class DeviceBatchProblem(BatchProblem):
     def drag(self, velocity: np.ndarray, with_jacobian: bool):
         """BatchProblem.drag from the device's slot sums: D_j and the bands (diagonal, off-diagonal per layer)."""
         size = velocity.size
-        if self.jlo_e.size == 0:
+        if not self.particle_count.any():  # no grain feels the fluid
             zero = np.zeros(size)
             return zero, (zero, zero)
         slots = self.root_ext[self.layers]
