@@ -88,9 +88,9 @@ def main(argv=None) -> int:
     parser.add_argument("--warmup", type=int, default=None, help="warm-up substeps (default 10 %% of --steps)")
     parser.add_argument("--cpu-threads", type=int, default=0, help="numerics.cpu_threads of every scene (0: auto)")
     parser.add_argument("--no-sequential", action="store_true", help="time the ensemble only (no speed-up)")
-    parser.add_argument("--grain-pass", choices=["auto", "host", "device"], default="auto",
+    parser.add_argument("--grain-pass", choices=["auto", "host", "device", "newton"], default="auto",
                         help="where the fluid solve's grain pass runs (warpflow.fluid.device_grains.GRAIN_PASS; "
-                             "auto: the device of a CUDA run)")
+                             "auto: the grains and the Newton loop on the device of a CUDA run)")
     add_block_chunk_arguments(parser)
     args = parser.parse_args(argv)
     stepper_module = apply_block_chunk(args)

@@ -6,8 +6,10 @@ The B scenes and their update are those of ``fluid_batch.py`` (the paper's
 scene at tau* 0.8-1.2, grains at a sheared profile plus noise, warm-started
 from the previous profile).  One update's problems are captured, then solved
 again R times each way: ``solve_fluid_batch(problems)`` (numpy) and
-``solve_fluid_batch(problems, device=D)`` (the grains' pass on D: one setup an
-update, one launch of a thread per layer an evaluation), and for one scene
+``solve_fluid_batch(problems, device=D)`` with ``GRAIN_PASS = "device"`` (the
+grains' pass on D: one setup an update, one launch of a thread per layer an
+evaluation) and with ``GRAIN_PASS = "newton"`` (the Newton loop on D too,
+:mod:`warpflow.fluid.device_newton`), and for one scene
 the scalar ``solve_fluid`` the single runs took before.  The device path is
 split into its setup (upload, kernel, sort), its evaluations (upload of U,
 launch, read of the per-layer sums; their count) and the host rest (the
@@ -81,15 +83,27 @@ class _Split:
         device_grains.DeviceGrains.__init__, device_grains.DeviceGrains.slot_sums = self._init, self._sums
 
 
+def _solved(problems, device, mode):
+    """solve_fluid_batch of the problems with GRAIN_PASS = mode ("device": the grains on the device, "newton": the
+    Newton loop too)."""
+    device_grains.GRAIN_PASS = mode
+    try:
+        return solve_fluid_batch(problems, device=device)
+    finally:
+        device_grains.GRAIN_PASS = None
+
+
 def measure(count: int, device: str, repeats: int) -> dict:
     problems = captured_problems(count, device)
     host = solve_fluid_batch(problems)
-    on_device = solve_fluid_batch(problems, device=device)  # compiles
     scale = max(float(np.max(np.abs(h.velocity))) for h in host)
     out = {"scenes": count, "grains": sum(p[1].size for p in problems),
-           "diff": max(float(np.max(np.abs(h.velocity - d.velocity))) for h, d in zip(host, on_device)) / scale,
-           "same_steps": all(h.iterations == d.iterations for h, d in zip(host, on_device)),
            "newton": float(np.mean([h.iterations for h in host]))}
+    for mode in ("device", "newton"):
+        solved = _solved(problems, device, mode)  # compiles
+        out[f"diff_{mode}"] = max(float(np.max(np.abs(h.velocity - d.velocity))) for h, d in zip(host, solved)) / scale
+        out[f"same_{mode}"] = all(h.iterations == d.iterations for h, d in zip(host, solved))
+    out["diff"], out["same_steps"] = out["diff_device"], out["same_device"]
     t = time.perf_counter()
     for _ in range(repeats):
         solve_fluid_batch(problems)
@@ -103,12 +117,16 @@ def measure(count: int, device: str, repeats: int) -> dict:
     try:
         t = time.perf_counter()
         for _ in range(repeats):
-            solve_fluid_batch(problems, device=device)
+            _solved(problems, device, "device")
         out["device"] = (time.perf_counter() - t) / repeats
     finally:
         split.close()
     out["setup"], out["sums"], out["calls"] = split.setup / repeats, split.sums / repeats, split.calls / repeats
     out["rest"] = out["device"] - out["setup"] - out["sums"]
+    t = time.perf_counter()
+    for _ in range(repeats):
+        _solved(problems, device, "newton")
+    out["device_newton"] = (time.perf_counter() - t) / repeats
     return out
 
 
@@ -126,7 +144,7 @@ def evaluation_parts(count: int, device: str, repeats: int = 200) -> dict:
     velocity = np.zeros(grains.slots)
     grains.slot_sums(velocity, True)  # records the launches
     b = grains.buffers
-    terms, (partials, sums) = grains._terms_launches[True], b.launches[True]
+    terms, (partials, sums) = grains._terms_launches[True, False], b.launches[True]
     parts = {
         "host write": lambda: b.host_velocity.numpy().__setitem__(slice(None), velocity),
         "copy in": lambda: wp.copy(b.velocity, b.host_velocity),
@@ -175,14 +193,16 @@ def main(argv=None) -> int:
                             cwd=Path(__file__).parent).stdout.strip()
     print(f"# device {args.device} ({wp.get_device(args.device).name}), commit {commit}, {time.strftime('%Y-%m-%d')}; "
           f"ms per solve of all B scenes, mean of {args.repeats}")
-    print("| B | grains | Newton | host numpy | scalar (B=1) | device | setup | evaluations | host rest | max rel dU | same steps |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| B | grains | Newton | host numpy | scalar (B=1) | device grains | setup | evaluations | host rest | "
+          "max rel dU | same steps | device Newton | max rel dU | same steps |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for count in args.scenes:
         r = measure(count, args.device, args.repeats)
         scalar = f"{1e3 * r['scalar']:.2f}" if "scalar" in r else "-"
         print(f"| {count} | {r['grains']} | {r['newton']:.2f} | {1e3 * r['host']:.2f} | {scalar} | {1e3 * r['device']:.2f} | "
               f"{1e3 * r['setup']:.2f} | {1e3 * r['sums']:.2f} ({r['calls']:.0f}) | {1e3 * r['rest']:.2f} | "
-              f"{r['diff']:.1e} | {'yes' if r['same_steps'] else 'no'} |", flush=True)
+              f"{r['diff']:.1e} | {'yes' if r['same_steps'] else 'no'} | {1e3 * r['device_newton']:.2f} | "
+              f"{r['diff_newton']:.1e} | {'yes' if r['same_newton'] else 'no'} |", flush=True)
     if args.parts:
         print("\nmicroseconds of each part of one evaluation (each timed alone, 200 times) and of a build")
         rows = {count: evaluation_parts(count, args.device) for count in args.scenes}

@@ -38,8 +38,14 @@ def main(argv=None) -> int:
     parser.add_argument("--scenes", type=int, default=64)
     parser.add_argument("--updates", type=int, default=5)
     parser.add_argument("--top", type=int, default=30)
+    parser.add_argument("--grain-pass", choices=["auto", "host", "device", "newton"], default="auto",
+                        help="warpflow.fluid.device_grains.GRAIN_PASS (auto: its default for the device)")
     args = parser.parse_args(argv)
     import warp as wp
+
+    import warpflow.fluid.device_grains as device_grains
+
+    device_grains.GRAIN_PASS = None if args.grain_pass == "auto" else args.grain_pass
 
     wp.config.quiet = True
     ens = Ensemble(scenes_for(args.scenes, "paper", args.device, 1))

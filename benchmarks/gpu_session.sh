@@ -63,6 +63,24 @@ case $section in
     b 60  python3 benchmarks/preset_speed.py --device cuda:0 --preset paper-tau1.0 --duration 0.3
     b 150 python3 -m pytest -q -x -p no:cacheprovider tests/fluid/test_fluid_device_grains.py tests/ensemble -k "cuda or grain or once"
     ;;
+  newton) # issue 12: the Newton loop on the device (device_newton): the solve, the 64-scene ensemble, a single scene
+    b 120 python3 benchmarks/fluid_device.py --device cuda:0 --scenes 1 8 64 --repeats 10
+    b 150 python3 benchmarks/ensemble_throughput.py --device cuda:0 --scenes 64 --steps 4000
+    b 60  python3 benchmarks/ensemble_throughput.py --device cuda:0 --scenes 64 --steps 4000 --no-sequential --grain-pass device
+    b 60  python3 benchmarks/preset_speed.py --device cuda:0 --preset paper-tau1.0 --duration 0.3
+    b 150 python3 -m pytest -q -x -p no:cacheprovider tests/fluid/test_fluid_device_newton.py tests/fluid/test_fluid_device_grains.py tests/ensemble -k "cuda or grain or newton or once"
+    ;;
+  newtonprof) # issue 12: where the 64-scene update spends its time with the Newton loop on the device
+    b 100 python3 benchmarks/fluid_profile.py --device cuda:0 --scenes 64 --updates 5 --top 45
+    b 240 python3 benchmarks/fluid_device.py --device cuda:0 --scenes 1 64 --repeats 10
+    ;;
+  newton2) # issue 12: the Newton loop on the device in a CUDA graph (while node): tests, the solve, the ensemble
+    b 200 python3 -m pytest -q -x -p no:cacheprovider tests/fluid/test_fluid_device_newton.py tests/fluid/test_fluid_device_grains.py
+    b 120 python3 benchmarks/fluid_device.py --device cuda:0 --scenes 1 64 --repeats 10
+    b 100 python3 benchmarks/ensemble_throughput.py --device cuda:0 --scenes 64 --steps 4000
+    b 60  python3 benchmarks/preset_speed.py --device cuda:0 --preset paper-tau1.0 --duration 0.3
+    b 100 python3 -m pytest -q -x -p no:cacheprovider tests/ensemble -k "cuda or grain or newton or once"
+    ;;
   tests) # the CUDA paths of the suite (CPU against CUDA)
     b 400 python3 -m pytest -q -x -k "cuda" -p no:cacheprovider tests --deselect tests/test_kill_resume.py
     ;;

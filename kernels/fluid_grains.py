@@ -74,7 +74,8 @@ def setup_grains(grains: wp.array2d(dtype=wp.float64), grain_scene: wp.array(dty
                  weight_lo: wp.array(dtype=wp.float64), weight_hi: wp.array(dtype=wp.float64),
                  factor: wp.array(dtype=wp.float64), pair: wp.array(dtype=wp.int32),
                  touching: wp.array(dtype=wp.int32)):
-    """One grain's interpolation, hindrance and prefactor, and its sort keys (once an update); grains = (y, u, v)."""
+    """One grain's interpolation, hindrance and prefactor, and its sort keys (once an update); grains = (y, u, v);
+    touching[s] counts scene s's grains that feel the fluid, touching[B] all of them."""
     i = wp.tid()
     s = grain_scene[i]
     y = grains[0, i]
@@ -105,6 +106,7 @@ def setup_grains(grains: wp.array2d(dtype=wp.float64), grain_scene: wp.array(dty
         key_lo[i] = base + j_lo
         key_hi[i] = base + j_hi
         wp.atomic_add(touching, s, 1)
+        wp.atomic_add(touching, table.shape[0], 1)
     else:
         factor[i] = wp.float64(0.0)
         key_lo[i] = slots
@@ -163,7 +165,9 @@ def grain_terms_kernel(drag_law: str):
 
     terms[0..2, n] = w_lo F, w_lo^2 dF/dU, w_lo w_hi dF/dU (0 unless it spans two layers) of grain order_lo[n]
     (n < touching); terms[3..4, m] = w_hi F, w_hi^2 dF/dU of grain order_hi[m], m = n - touching; F = a C_D H |w|
-    w_x / (L dy W) at the extended velocity (eq 10)."""
+    w_x / (L dy W) at the extended velocity (eq 10).  touching = touching_counts[total]: the count setup_grains made
+    on the device, so that a launch of a thread per grain and share (2 N, a fixed size) can be recorded in a graph;
+    the places n >= 2 touching do nothing."""
     kernel = _GRAIN_TERMS.get(drag_law)
     if kernel is not None:
         return kernel
@@ -175,9 +179,13 @@ def grain_terms_kernel(drag_law: str):
                     weight_lo: wp.array(dtype=wp.float64), weight_hi: wp.array(dtype=wp.float64),
                     factor: wp.array(dtype=wp.float64), pair: wp.array(dtype=wp.int32),
                     grain_scene: wp.array(dtype=wp.int32), table: wp.array2d(dtype=wp.float64),
-                    order_lo: wp.array(dtype=wp.int32), order_hi: wp.array(dtype=wp.int32), touching: int,
-                    jacobian: int, terms: wp.array2d(dtype=wp.float64)):
+                    order_lo: wp.array(dtype=wp.int32), order_hi: wp.array(dtype=wp.int32),
+                    touching_counts: wp.array(dtype=wp.int32), total: int, jacobian: int,
+                    terms: wp.array2d(dtype=wp.float64)):
         n = wp.tid()
+        touching = touching_counts[total]
+        if n >= 2 * touching:
+            return
         lower = n < touching
         m = n  # the place in its order
         row = 0  # the first row of its shares

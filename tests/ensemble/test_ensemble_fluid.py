@@ -146,13 +146,14 @@ def test_the_batched_update_equals_the_per_scene_update(device):
         assert a.counters == b.counters
 
 
-def test_the_grain_pass_on_the_device_keeps_each_scene_its_single_run(device, monkeypatch):
-    """With the solve's grains on the device (the default on CUDA, forced here on the CPU device too), an
-    ensemble scene is still its single run bit for bit: the random walk with w', an empty scene, both paths
-    through DeviceBatchProblem (the single runs too: no scalar solve)."""
+@pytest.mark.parametrize("grain_pass", ["device", "newton"])
+def test_the_grain_pass_on_the_device_keeps_each_scene_its_single_run(device, grain_pass, monkeypatch):
+    """With the solve's grains on the device, and its Newton loop too ("newton", the default on CUDA; both forced
+    here on the CPU device too), an ensemble scene is still its single run bit for bit: the random walk with w',
+    an empty scene, both paths through DeviceBatchProblem (the single runs too: no scalar solve)."""
     import warpflow.fluid.device_grains as device_grains
 
-    monkeypatch.setattr(device_grains, "GRAIN_PASS", "device")
+    monkeypatch.setattr(device_grains, "GRAIN_PASS", grain_pass)
     built = []
     build = device_grains.DeviceBatchProblem.build.__func__
 

@@ -124,7 +124,7 @@ def test_the_pass_policy(monkeypatch):
     for device in DEVICES:
         assert grain_device(device) is None
     monkeypatch.setattr(device_grains, "GRAIN_PASS", "gpu")
-    with pytest.raises(ValueError, match="GRAIN_PASS: None, 'host' or 'device', got 'gpu'"):
+    with pytest.raises(ValueError, match="GRAIN_PASS: None, 'host', 'device' or 'newton', got 'gpu'"):
         grain_device("cpu")
 
 

@@ -19,8 +19,10 @@ grid of M layers of height dy = h / M on the bed top.  One concept per module:
   each bit-identical to its own (:func:`solve_fluid_batch`; the batched
   residual is :mod:`~warpflow.fluid.batch_problem`).
 - :mod:`~warpflow.fluid.device_grains`: the solve's per-grain drag and its
-  reaction on a Warp device (CUDA runs' default), bit-identical between a
-  scene alone and in a batch.
+  reaction on a Warp device, bit-identical between a scene alone and in a
+  batch (``GRAIN_PASS``: which runs take which path).
+- :mod:`~warpflow.fluid.device_newton`: the whole Newton solve on the device,
+  a thread per scene (CUDA runs' default).
 - :mod:`~warpflow.fluid.reference`: slow numpy references for the tests.
 - :mod:`~warpflow.fluid.checks`: argument checks shared by these.
 

@@ -29,6 +29,8 @@ import scipy.linalg
 
 from warpflow.fluid.batch_problem import BatchProblem, ranges
 from warpflow.fluid.checks import check_concentration, check_particles, check_profile, readonly
+from warpflow.fluid.device_grains import newton_on_device
+from warpflow.fluid.device_newton import solve_on_device
 from warpflow.fluid.params import FluidParams
 from warpflow.fluid.solver import (
     _ARMIJO,
@@ -154,6 +156,10 @@ def _validated(problems) -> list:
 def _solve_group(members, results, raise_on_failure, device=None):
     positions = [k for k, _ in members]
     items = [item for _, item in members]
+    if device is not None and newton_on_device(device):  # the Newton loop on the device too, a thread per scene
+        for k, result in zip(positions, solve_on_device(items, device, raise_on_failure)):
+            results[k] = result
+        return
     if len(items) == 1:  # nothing to batch: the scalar solve itself (the same numbers)
         params, y, u, v, concentration, source, initial = items[0]
         try:

@@ -18,9 +18,10 @@ this path).  Against the host path the drag differs by round-off (the slip
 speed is ``sqrt(w^2 + v^2)``, not ``hypot``; CUDA contracts multiply-adds),
 ~1e-15 relative, so a run's numbers change at that level, not its physics.
 
-Which runs take it (:data:`GRAIN_PASS`): by default the runs on CUDA devices;
-on the CPU the host path is as fast (a compiled CPU pass gained ~10 %,
-measured) and stays.
+Which runs take it (:data:`GRAIN_PASS`): ``"device"``; ``"newton"`` (the CUDA
+default) takes it with the Newton loop on the device too
+(:mod:`~warpflow.fluid.device_newton`); on the CPU the host path is as fast
+(a compiled CPU pass gained ~10 %, measured) and stays.
 """
 
 from __future__ import annotations
@@ -33,20 +34,36 @@ from warpflow.fluid.checks import check_particles
 from warpflow.fluid.residual import FluidProblem
 from warpflow.kernels import fluid_grains as kernels
 
-__all__ = ["DeviceBatchProblem", "DeviceGrains", "GRAIN_PASS", "clear_pool", "grain_device", "scalar_problem"]
+__all__ = ["DeviceBatchProblem", "DeviceGrains", "GRAIN_PASS", "clear_pool", "grain_device", "newton_on_device",
+           "scalar_problem"]
 
-#: Where the fluid solve's per-grain pass runs: None (default) on the device of a CUDA run and on the host for a
-#: CPU run, "host" always on the host, "device" always on the run's device (the CPU device included: the tests).
+#: Where the fluid solve runs: None (default) the whole solve on the device of a CUDA run ("newton") and on the
+#: host for a CPU run ("host"); "host" always on the host; "device" the grain pass on the run's device and the
+#: Newton loop on the host; "newton" the grain pass and the Newton loop (:mod:`warpflow.fluid.device_newton`) on
+#: the run's device.  "device" and "newton" take the CPU device too (the tests).
 GRAIN_PASS: str | None = None
+GRAIN_PASS_OPTIONS = (None, "host", "device", "newton")
+#: What None means on a CUDA device.
+CUDA_DEFAULT = "newton"
+
+
+def _pass(device) -> str:
+    if GRAIN_PASS not in GRAIN_PASS_OPTIONS:
+        raise ValueError(f"warpflow.fluid.device_grains.GRAIN_PASS: None, 'host', 'device' or 'newton', "
+                         f"got {GRAIN_PASS!r}")
+    if GRAIN_PASS is None:
+        return CUDA_DEFAULT if wp.get_device(device).is_cuda else "host"
+    return GRAIN_PASS
+
 
 def grain_device(device):
     """The Warp device of the fluid solve's grain pass for a run on ``device``, or None for the host path."""
-    if GRAIN_PASS not in (None, "host", "device"):
-        raise ValueError(f"warpflow.fluid.device_grains.GRAIN_PASS: None, 'host' or 'device', got {GRAIN_PASS!r}")
-    device = wp.get_device(device)
-    if GRAIN_PASS == "host" or (GRAIN_PASS is None and not device.is_cuda):
-        return None
-    return device
+    return None if _pass(device) == "host" else wp.get_device(device)
+
+
+def newton_on_device(device) -> bool:
+    """Whether a solve given the grain device ``device`` runs its Newton loop there too (``GRAIN_PASS``)."""
+    return _pass(device) == "newton"
 
 
 class _Buffers:
@@ -67,7 +84,7 @@ class _Buffers:
             self.slot_lo, self.slot_hi = wp.empty(size, dtype=wp.int32), wp.empty(size, dtype=wp.int32)
             self.weight_lo, self.weight_hi = wp.empty(size, dtype=wp.float64), wp.empty(size, dtype=wp.float64)
             self.factor, self.pair = wp.empty(size, dtype=wp.float64), wp.empty(size, dtype=wp.int32)
-            self.touching = wp.zeros(count, dtype=wp.int32)
+            self.touching = wp.zeros(count + 1, dtype=wp.int32)  # per scene, then all
             self.bounds = wp.zeros((4, slots), dtype=wp.int32)
             self.velocity = wp.zeros(slots, dtype=wp.float64)
             self.terms = wp.zeros((5, size), dtype=wp.float64)
@@ -145,8 +162,10 @@ class DeviceGrains:
                                             (b.key_hi, b.order_hi, b.bounds[2], b.bounds[3])):
                 wp.utils.radix_sort_pairs(keys, order, n)  # stable: each slot's grains in their order
                 wp.launch(kernels.segment_bounds, dim=n, device=device, inputs=[keys, n, slots, start, end])
-        self.touching = buffers.touching.numpy().astype(np.int64)
-        self.total = int(self.touching.sum())  # the sorted places of the grains that feel the fluid come first
+        self.count, self.grain_count = count, n
+        counts = buffers.touching.numpy().astype(np.int64)
+        self.touching = counts[:count]
+        self.total = int(counts[count])  # the sorted places of the grains that feel the fluid come first
         self._terms_launches: dict = {}  # the grain shares' launch (this update's grains), recorded once each way
 
     def release(self) -> None:
@@ -157,18 +176,19 @@ class DeviceGrains:
                 free.append(self.buffers)
             self.buffers = None
 
-    def slot_sums(self, extended_velocity: np.ndarray, jacobian: bool) -> np.ndarray:
-        """(3, slots): per slot sum w F, sum w^2 dF/dU, sum w_lo w_hi dF/dU at the velocity (the law's grain-share
-        kernel, a thread per grain and share; kernels.slot_partials, LANES threads per slot; kernels.slot_sums, one).
-
-        The array returned is reused by the next call."""
+    def evaluation_launches(self, jacobian: bool, every_grain: bool = False) -> list:
+        """The recorded launches of one evaluation of the slot sums (``buffers.sums``) at ``buffers.velocity``: the
+        law's grain-share kernel (a thread per grain and share that feels the fluid; ``every_grain``: per grain and
+        share, the same for every update of these buffers, as a graph needs), kernels.slot_partials (LANES threads
+        per slot) and kernels.slot_sums (one)."""
         b, jacobian = self.buffers, bool(jacobian)
-        terms = self._terms_launches.get(jacobian)
+        terms = self._terms_launches.get((jacobian, every_grain))
         if terms is None:
-            terms = self._terms_launches[jacobian] = wp.launch(
-                self._grain_terms, dim=2 * self.total, device=self.device, record_cmd=True,
-                inputs=[b.velocity, b.grains, b.slot_lo, b.slot_hi, b.weight_lo, b.weight_hi, b.factor, b.pair,
-                        b.scene, b.table, b.order_lo, b.order_hi, self.total, int(jacobian), b.terms])
+            terms = self._terms_launches[jacobian, every_grain] = wp.launch(
+                self._grain_terms, dim=2 * (self.grain_count if every_grain else self.total), device=self.device,
+                record_cmd=True, inputs=[b.velocity, b.grains, b.slot_lo, b.slot_hi, b.weight_lo, b.weight_hi,
+                                         b.factor, b.pair, b.scene, b.table, b.order_lo, b.order_hi, b.touching,
+                                         self.count, int(jacobian), b.terms])
         sums = b.launches.get(jacobian)
         if sums is None:  # recorded once per buffers: the same arrays every evaluation of every update
             sums = b.launches[jacobian] = (
@@ -177,10 +197,16 @@ class DeviceGrains:
                                                    int(jacobian), b.partials]),
                 wp.launch(kernels.slot_sums, dim=self.slots, device=self.device, record_cmd=True,
                           inputs=[b.partials, b.sums]))
+        return [launch for launch in (terms, *sums) if launch is not None]  # no grain share: no launch (dim 0)
+
+    def slot_sums(self, extended_velocity: np.ndarray, jacobian: bool) -> np.ndarray:
+        """(3, slots): per slot sum w F, sum w^2 dF/dU, sum w_lo w_hi dF/dU at the velocity (:meth:`evaluation_launches`).
+
+        The array returned is reused by the next call."""
+        b = self.buffers
         b.host_velocity.numpy()[:] = extended_velocity
         wp.copy(b.velocity, b.host_velocity)
-        terms.launch()
-        for launch in sums:
+        for launch in self.evaluation_launches(jacobian):
             launch.launch()
         wp.copy(b.host_sums, b.sums)
         wp.synchronize_device(self.device)

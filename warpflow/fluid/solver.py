@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from warpflow.fluid.checks import check_profile, readonly
+from warpflow.fluid.checks import check_concentration, check_particles, check_profile, readonly
 from warpflow.fluid.params import FluidParams
 from warpflow.fluid.residual import FluidProblem
 
@@ -247,6 +247,9 @@ def solve_fluid(params: FluidParams, particle_y, particle_u, particle_v, concent
         raise ValueError(f"params: must be a FluidParams, got {type(params).__name__}")
     if device is None:
         problem = FluidProblem(params, particle_y, particle_u, particle_v, concentration, source)
+    elif _newton_on_device(device):
+        return _solve_on_device(params, particle_y, particle_u, particle_v, concentration, initial_velocity, source,
+                                raise_on_failure, device)
     else:
         from warpflow.fluid.device_grains import scalar_problem
 
@@ -256,6 +259,27 @@ def solve_fluid(params: FluidParams, particle_y, particle_u, particle_v, concent
     finally:
         if device is not None:
             problem.release()  # the device buffers go back to their pool
+
+
+def _newton_on_device(device) -> bool:
+    from warpflow.fluid.device_grains import newton_on_device
+
+    return newton_on_device(device)
+
+
+def _solve_on_device(params, particle_y, particle_u, particle_v, concentration, initial_velocity, source,
+                     raise_on_failure, device) -> FluidSolution:
+    """solve_fluid with its Newton loop on the device (:func:`~warpflow.fluid.device_newton.solve_on_device`)."""
+    from warpflow.fluid.device_newton import solve_on_device
+
+    y, u, v = check_particles(particle_y, particle_u, particle_v)
+    concentration = check_concentration(concentration, params.layer_count)
+    source = np.zeros(params.layer_count) if source is None else check_profile("source", source, params.layer_count)
+    result = solve_on_device([(params, y, u, v, concentration, source, initial_velocity)], device,
+                             raise_on_failure)[0]
+    if isinstance(result, Exception):
+        raise result
+    return result
 
 
 def _solve_problem(problem, params: FluidParams, initial_velocity, raise_on_failure: bool) -> FluidSolution:
