@@ -25,11 +25,9 @@ depend on the other scenes of the launch.
 
 import warp as wp
 
-from .fluid_residual import (  # noqa: F401 (the layout's names, re-exported)
-    B_DIAG, B_OFF, B_R, B_REACTION, COUNT, DELTA, DENSITY, DEPTH, DIAG, DRIVING, DRY, DY, DY2, EPS2, FACE_INPUTS,
-    FACE_OFF, G_D, G_DL, G_DU, G_DU2, HAS_WARM, HOST_SCALE, K_FACE, LAM_SLOPE, LAYER_INPUTS, LAYER_ROWS, LAY_OFF,
-    MAX_IT, OFF, R, REACTION, SCENE_FLOATS, SCENE_INTS, SINK, SMOOTH_FACTOR, SMOOTH_SLOPE, SOURCE, TOLERANCE, T_DIAG,
-    T_OFF, T_R, T_REACTION, U, VISCOUS, V_FACE, WALL, WALL_FACTOR, WARM, WIDTH_OVER_NU, evaluate, initial_profile,
+from .fluid_residual import (
+    B_DIAG, B_OFF, B_R, B_REACTION, COUNT, DELTA, DEPTH, DIAG, DY, FACE_OFF, HAS_WARM, HOST_SCALE, LAY_OFF, MAX_IT,
+    OFF, R, REACTION, SINK, TOLERANCE, T_DIAG, T_OFF, T_R, T_REACTION, U, WARM, evaluate, initial_profile,
     tridiagonal_solve)
 
 # columns of the per-scene integer state

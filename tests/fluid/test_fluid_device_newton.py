@@ -24,7 +24,7 @@ import warpflow.fluid.device_newton as device_newton
 from warpflow.derived import DRAG_LAWS
 from warpflow.fluid.batched import solve_fluid_batch
 from warpflow.fluid.solver import FluidConvergenceError, solve_fluid
-from warpflow.kernels import fluid_newton
+from warpflow.kernels import fluid_residual as layout
 
 from conftest import requires_cuda
 
@@ -152,11 +152,11 @@ def test_reused_state_leaves_nothing_behind(newton):
 def _solve_systems(scene_i: wp.array2d(dtype=wp.int32), work: wp.array2d(dtype=wp.float64),
                    info: wp.array(dtype=wp.int32)):
     s = wp.tid()
-    info[s] = fluid_newton.tridiagonal_solve(work, scene_i[s, 0], scene_i[s, 2])
+    info[s] = layout.tridiagonal_solve(work, scene_i[s, 0], scene_i[s, 2])
 
 
 def test_the_tridiagonal_solve_is_lapacks():
-    """kernels.fluid_newton.tridiagonal_solve against scipy's dgtsv on symmetric systems that need row interchanges
+    """kernels.fluid_residual.tridiagonal_solve against scipy's dgtsv on symmetric systems that need row interchanges
     (weak diagonals), diagonally dominant ones, 1 to 3 unknowns and exactly singular ones: the same INFO, the
     solutions within 1e-12 of scipy's (the same elimination; the compiler may contract its multiply-adds)."""
     rng = np.random.default_rng(21)
@@ -171,18 +171,18 @@ def test_the_tridiagonal_solve_is_lapacks():
     systems += [singular, zero_pivot]
     sizes = np.array([d.size for d, _, _ in systems])
     offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]])
-    work = np.zeros((fluid_newton.LAYER_ROWS, sizes.sum()))
+    work = np.zeros((layout.LAYER_ROWS, sizes.sum()))
     for (d, off, rhs), start in zip(systems, offsets):
-        work[fluid_newton.DIAG, start:start + d.size] = d
-        work[fluid_newton.OFF, start:start + d.size - 1] = off
-        work[fluid_newton.R, start:start + d.size] = -rhs
+        work[layout.DIAG, start:start + d.size] = d
+        work[layout.OFF, start:start + d.size - 1] = off
+        work[layout.R, start:start + d.size] = -rhs
     table = np.zeros((len(systems), 3), dtype=np.int32)
     table[:, 0], table[:, 2] = offsets, sizes
     device_work = wp.array(work, dtype=wp.float64, device="cpu")
     info = wp.zeros(len(systems), dtype=wp.int32, device="cpu")
     wp.launch(_solve_systems, dim=len(systems), inputs=[wp.array(table, dtype=wp.int32, device="cpu"), device_work,
                                                         info], device="cpu")
-    solved, info = device_work.numpy()[fluid_newton.DELTA], info.numpy()
+    solved, info = device_work.numpy()[layout.DELTA], info.numpy()
     for k, ((d, off, rhs), start) in enumerate(zip(systems, offsets)):
         if d.size == 1:
             want, want_info = rhs / d, 0

@@ -104,8 +104,12 @@ _POOL_DEPTH = 2
 
 
 def clear_pool() -> None:
-    """Free the pooled device buffers of the solves done so far (they are made again when needed)."""
+    """Free the pooled device buffers of the solves done so far (they are made again when needed), the Newton
+    loop's state and graphs too (:func:`warpflow.fluid.device_newton.clear_pool`: its graphs hold grain buffers)."""
+    from warpflow.fluid import device_newton
+
     _POOL.clear()
+    device_newton.clear_pool()
 
 
 class DeviceGrains:

@@ -41,6 +41,7 @@ from warpflow.fluid.solver import (
 )
 from warpflow.fluid.walls import DEAN_COEFFICIENT
 from warpflow.kernels import fluid_newton as kernels
+from warpflow.kernels import fluid_residual as layout
 
 __all__ = ["solve_on_device", "CHECK_EVERY"]
 
@@ -66,13 +67,13 @@ class _Buffers:
         pinned = device.is_cuda
         self.out_size = 3 * layers + faces + count * (kernels.STATE_FLOATS + kernels.STATE_INTS + 2 * history)
         with wp.ScopedDevice(device):
-            self.scene_i = wp.zeros((count, kernels.SCENE_INTS), dtype=wp.int32)
-            self.scene_f = wp.zeros((count, kernels.SCENE_FLOATS), dtype=wp.float64)
+            self.scene_i = wp.zeros((count, layout.SCENE_INTS), dtype=wp.int32)
+            self.scene_f = wp.zeros((count, layout.SCENE_FLOATS), dtype=wp.float64)
             self.state_i = wp.zeros((count, kernels.STATE_INTS), dtype=wp.int32)
             self.state_f = wp.zeros((count, kernels.STATE_FLOATS), dtype=wp.float64)
-            self.layer_in = wp.zeros((kernels.LAYER_INPUTS, layers), dtype=wp.float64)
-            self.face_in = wp.zeros((kernels.FACE_INPUTS, faces), dtype=wp.float64)
-            self.work = wp.zeros((kernels.LAYER_ROWS, layers), dtype=wp.float64)
+            self.layer_in = wp.zeros((layout.LAYER_INPUTS, layers), dtype=wp.float64)
+            self.face_in = wp.zeros((layout.FACE_INPUTS, faces), dtype=wp.float64)
+            self.work = wp.zeros((layout.LAYER_ROWS, layers), dtype=wp.float64)
             self.history = wp.zeros((count, history), dtype=wp.float64)
             self.steps = wp.zeros((count, history), dtype=wp.float64)
             self.faces_out = wp.zeros(faces, dtype=wp.float64)
@@ -95,30 +96,30 @@ def _scene_tables(problem, initial):
     """The per-scene integer and float inputs of :mod:`warpflow.kernels.fluid_newton`."""
     params, count = problem.params, problem.count
     L = problem.layer
-    ints = np.zeros((count, kernels.SCENE_INTS), dtype=np.int32)
-    ints[:, kernels.LAY_OFF] = problem.lay_off
-    ints[:, kernels.FACE_OFF] = problem.face_off
-    ints[:, kernels.COUNT] = problem.layer_count
-    ints[:, kernels.MAX_IT] = [p.max_iterations for p in params]
-    ints[:, kernels.WALL] = problem.scene["wall"]
-    ints[:, kernels.VISCOUS] = problem.scene["viscous"]
-    ints[:, kernels.HAS_WARM] = [w is not None for w in initial]
-    ints[:, kernels.DRY] = problem.particle_count == 0
-    floats = np.zeros((count, kernels.SCENE_FLOATS))
+    ints = np.zeros((count, layout.SCENE_INTS), dtype=np.int32)
+    ints[:, layout.LAY_OFF] = problem.lay_off
+    ints[:, layout.FACE_OFF] = problem.face_off
+    ints[:, layout.COUNT] = problem.layer_count
+    ints[:, layout.MAX_IT] = [p.max_iterations for p in params]
+    ints[:, layout.WALL] = problem.scene["wall"]
+    ints[:, layout.VISCOUS] = problem.scene["viscous"]
+    ints[:, layout.HAS_WARM] = [w is not None for w in initial]
+    ints[:, layout.DRY] = problem.particle_count == 0
+    floats = np.zeros((count, layout.SCENE_FLOATS))
     columns = zip(*[(p.layer_height, p.driving_force, p.depth, p.tolerance, p.density, p.kinematic_viscosity, p.width)
                     for p in params])
     dy, driving, depth, tolerance, density, nu, width = (np.array(c, dtype=np.float64) for c in columns)
     # the Python-float arithmetic of solve_fluid and walls.wall_shear_stress, elementwise (the same roundings)
-    floats[:, kernels.DY], floats[:, kernels.DY2] = dy, dy**2
+    floats[:, layout.DY], floats[:, layout.DY2] = dy, dy**2
     largest = np.maximum(np.maximum.reduceat(np.abs(L["driving"]), problem.lay_off),
                          np.maximum.reduceat(np.abs(L["source"]), problem.lay_off))
-    floats[:, kernels.HOST_SCALE] = np.maximum(np.abs(driving), largest)
-    floats[:, kernels.DEPTH], floats[:, kernels.TOLERANCE] = depth, tolerance
-    floats[:, kernels.LAM_SLOPE] = 6.0 * density * nu / width
+    floats[:, layout.HOST_SCALE] = np.maximum(np.abs(driving), largest)
+    floats[:, layout.DEPTH], floats[:, layout.TOLERANCE] = depth, tolerance
+    floats[:, layout.LAM_SLOPE] = 6.0 * density * nu / width
     factor = np.array([0.5 * DEAN_COEFFICIENT * p.density * (p.width / p.kinematic_viscosity) ** -0.25
                        for p in params])
-    floats[:, kernels.SMOOTH_FACTOR], floats[:, kernels.SMOOTH_SLOPE] = factor, 1.75 * factor
-    floats[:, kernels.WIDTH_OVER_NU], floats[:, kernels.DENSITY] = width / nu, density
+    floats[:, layout.SMOOTH_FACTOR], floats[:, layout.SMOOTH_SLOPE] = factor, 1.75 * factor
+    floats[:, layout.WIDTH_OVER_NU], floats[:, layout.DENSITY] = width / nu, density
     return ints, floats
 
 
@@ -210,7 +211,7 @@ def _loop(problem, b, device, round_) -> None:
 
 
 def _run(problem, warm, device, b, raise_on_failure):
-    params, count, L, F = problem.params, problem.count, problem.layer, problem.face
+    count, L, F = problem.count, problem.layer, problem.face
     layers, faces = L["C"].size, F["f"].size
     ints, floats = _scene_tables(problem, warm)
     b.scene_i.assign(ints)
@@ -218,12 +219,12 @@ def _run(problem, warm, device, b, raise_on_failure):
     b.state_i.zero_()  # every scene waits for the drag at rest (REST)
     b.state_f.zero_()
     b.work.zero_()
-    layer_in = np.zeros((kernels.LAYER_INPUTS, layers))
-    layer_in[kernels.DRIVING], layer_in[kernels.SOURCE] = L["driving"], L["source"]
-    layer_in[kernels.WALL_FACTOR] = L["wall_factor"]
+    layer_in = np.zeros((layout.LAYER_INPUTS, layers))
+    layer_in[layout.DRIVING], layer_in[layout.SOURCE] = L["driving"], L["source"]
+    layer_in[layout.WALL_FACTOR] = L["wall_factor"]
     for s, start in enumerate(warm):
         if start is not None:
-            layer_in[kernels.WARM, problem.scene_slices[s]] = start
+            layer_in[layout.WARM, problem.scene_slices[s]] = start
     b.layer_in.assign(layer_in)
     b.face_in.assign(np.stack([F["K"], F["V"], F["eps2"]]))
     grains = problem.grains
