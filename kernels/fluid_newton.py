@@ -26,13 +26,14 @@ depend on the other scenes of the launch.
 import warp as wp
 
 from .fluid_residual import (
+    ROUND_LIMIT,
     B_DIAG, B_OFF, B_R, B_REACTION, COUNT, DELTA, DEPTH, DIAG, DY, FACE_OFF, HAS_WARM, HOST_SCALE, LAY_OFF, MAX_IT,
     OFF, R, REACTION, SINK, TOLERANCE, T_DIAG, T_OFF, T_R, T_REACTION, U, WARM, evaluate, initial_profile,
     tridiagonal_solve)
 
 # columns of the per-scene integer state
-STATE, STEPS, HAS_BEST, STATUS, BISECTIONS, INFO = range(6)
-STATE_INTS = 6
+STATE, STEPS, HAS_BEST, STATUS, BISECTIONS, INFO, ROUNDS = range(7)
+STATE_INTS = 7
 # columns of the per-scene float state
 NORM, TARGET, RESIDUAL_SCALE, SLOPE0, SHORT, LONG, STEP, B_NORM, SMALLEST = range(9)
 STATE_FLOATS = 9
@@ -41,7 +42,7 @@ STATE_FLOATS = 9
 REST, PROFILE, WARM_START, FIRST, BISECT, DONE, CHOSEN = 0, 1, 2, 3, 4, 5, 6
 # how its solve ended (STATUS)
 (RUNNING, CONVERGED, NO_DRIVING, ITERATION_LIMIT, SINGULAR, NONFINITE_SYSTEM, NONFINITE_STEP, LINE_SEARCH,
- NONFINITE_INITIAL, NONFINITE_WARM) = range(10)
+ NONFINITE_INITIAL, NONFINITE_WARM, ROUNDS_EXCEEDED) = range(11)
 
 ARMIJO = wp.constant(wp.float64(1.0e-4))
 CURVATURE = wp.constant(wp.float64(0.9))
@@ -183,9 +184,15 @@ def newton_round(scene_i: wp.array2d(dtype=wp.int32), scene_f: wp.array2d(dtype=
     # Warp caches a module constant in the symbol table where it is first named; named first inside both arms of a
     # nested if, it is merged inside that block and undefined after it on the other paths: name them here first
     named = CHOSEN + NORM + STATUS + NONFINITE_INITIAL + DONE + STATE + SLOPE0 + SHORT + LONG + STEP + B_NORM  # noqa
+    named = ROUNDS + ROUND_LIMIT + ROUNDS_EXCEEDED  # noqa
     s = wp.tid()
     waiting = state_i[s, STATE]  # the branches test this and set `state` (never the other way round)
     if waiting == DONE:
+        return
+    rounds = state_i[s, ROUNDS] + 1
+    state_i[s, ROUNDS] = rounds
+    if rounds > scene_i[s, ROUND_LIMIT]:  # a guard: the loop's bound (a graph's while node must end)
+        state_i[s, STATE] = finish(s, ROUNDS_EXCEEDED, scene_i, state_i, work, velocity)
         return
     lay = scene_i[s, LAY_OFF]
     m = scene_i[s, COUNT]

@@ -172,6 +172,21 @@ def test_random_batches(newton, data):
     assert_like_host(problems, got, raise_on_failure)
 
 
+def test_the_rounds_are_bounded(newton, monkeypatch):
+    """The kernel's guard: a scene past its bound of rounds (here forced down to 4; by design it cannot be reached)
+    ends with an error that says so, at its last iterate; the other scenes are solved."""
+    rng = np.random.default_rng(41)
+    problems = [scene(rng, 300, 20, warm="rough"), scene(rng, 300, 20, warm="good")]
+    host = [solve_fluid(*p) for p in problems]
+    assert all(h.iterations >= 1 for h in host) and device_newton.round_limit(problems[0][0]) == 3 + 50 * 201 + 1
+    monkeypatch.setattr(device_newton, "round_limit", lambda params: 4 if params is problems[0][0] else 10_000)
+    got = solve_fluid_batch(problems, return_exceptions=True, device="cpu")
+    assert isinstance(got[0], FluidConvergenceError) and "ran past its bound of 4 rounds" in str(got[0])
+    assert got[1].converged and got[1].iterations == host[1].iterations
+    unraised = solve_fluid_batch(problems[:1], raise_on_failure=False, device="cpu")[0]
+    assert not unraised.converged and np.all(np.isfinite(unraised.velocity))
+
+
 @wp.kernel
 def _solve_systems(scene_i: wp.array2d(dtype=wp.int32), work: wp.array2d(dtype=wp.float64),
                    info: wp.array(dtype=wp.int32)):

@@ -43,10 +43,17 @@ from warpflow.fluid.walls import DEAN_COEFFICIENT
 from warpflow.kernels import fluid_newton as kernels
 from warpflow.kernels import fluid_residual as layout
 
-__all__ = ["solve_on_device", "CHECK_EVERY"]
+__all__ = ["solve_on_device", "CHECK_EVERY", "round_limit"]
 
 #: Rounds between two reads of the count of scenes still iterating (a scene that has finished makes no work).
 CHECK_EVERY = 2
+
+def round_limit(params) -> int:
+    """The rounds a scene's solve can take at most: the drag at rest, the initial profile, the warm start, then per
+    Newton step its full step and at most BISECTION_LIMIT bisections.  The kernel stops a scene past it (a guard:
+    the loop of a graph's while node must end whatever happens)."""
+    return 3 + params.max_iterations * (kernels.BISECTION_LIMIT + 1) + 1
+
 
 #: The failure of each status code (solver._solve_problem's words; scipy's solve_banded errors).
 _FAILURES = {
@@ -55,7 +62,14 @@ _FAILURES = {
     kernels.NONFINITE_SYSTEM: singular_failure(ValueError("array must not contain infs or NaNs")),
     kernels.NONFINITE_STEP: NON_FINITE_STEP,
     kernels.LINE_SEARCH: LINE_SEARCH_FAILURE,
+    kernels.ROUNDS_EXCEEDED: None,  # rounds_failure(params)
 }
+
+
+def rounds_failure(params) -> str:
+    """What failed when a scene ran past :func:`round_limit` (cannot happen unless the state machine is wrong)."""
+    return (f"the device solve's loop ran past its bound of {round_limit(params)} rounds (an error of "
+            f"warpflow.kernels.fluid_newton, not of the inputs: please report it; GRAIN_PASS = 'host' solves on the host)")
 
 
 class _Buffers:
@@ -105,6 +119,7 @@ def _scene_tables(problem, initial):
     ints[:, layout.VISCOUS] = problem.scene["viscous"]
     ints[:, layout.HAS_WARM] = [w is not None for w in initial]
     ints[:, layout.DRY] = problem.particle_count == 0
+    ints[:, layout.ROUND_LIMIT] = [round_limit(p) for p in params]
     floats = np.zeros((count, layout.SCENE_FLOATS))
     columns = zip(*[(p.layer_height, p.driving_force, p.depth, p.tolerance, p.density, p.kinematic_viscosity, p.width)
                     for p in params])
@@ -276,7 +291,8 @@ def _results(problem, out, layers, faces, length, raise_on_failure) -> list:
             if converged:
                 message = converged_message(taken, norm, target)
             else:
-                failure = _FAILURES[status] or iteration_limit_failure(p)
+                failure = _FAILURES[status] or (rounds_failure(p) if status == kernels.ROUNDS_EXCEEDED
+                                                 else iteration_limit_failure(p))
                 message = failure_message(p, failure, taken, norm, residual_scale, target,
                                           float(state_f[s, kernels.SMALLEST]), trace)
                 if raise_on_failure:
