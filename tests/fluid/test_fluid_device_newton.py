@@ -188,6 +188,43 @@ def test_the_rounds_are_bounded(newton, monkeypatch):
 
 
 @wp.kernel
+def _wall_terms(velocity: wp.array(dtype=wp.float64), law: int, scene_f: wp.array2d(dtype=wp.float64),
+                out: wp.array2d(dtype=wp.float64)):
+    i = wp.tid()
+    tau, slope = layout.wall_terms(velocity[i], law, 0, scene_f)
+    out[0, i] = tau
+    out[1, i] = slope
+
+
+@pytest.mark.parametrize("law", ["laminar", "smooth", "yade_natural_log"])
+def test_the_wall_laws_are_the_hosts(law):
+    """kernels.fluid_residual.wall_terms against warpflow.fluid.walls.wall_shear_stress (tau_w and its derivative)
+    over U of both signs from rest through the laminar-turbulent crossover and YADE's frozen range (Re < 5) to
+    Re ~ 1e5, within 1e-13 (the same formulas; pow, log and the seven Newton steps of YADE's root may round
+    differently in the compiled code)."""
+    from warpflow.fluid.walls import DEAN_COEFFICIENT, wall_shear_stress
+
+    width, density, nu = 0.0065, 1000.0, 1.0e-6
+    speeds = np.concatenate([[0.0], np.geomspace(1e-7, 20.0, 400)])
+    velocity = np.concatenate([-speeds[::-1], speeds])
+    table = np.zeros((1, layout.SCENE_FLOATS))
+    factor = 0.5 * DEAN_COEFFICIENT * density * (width / nu) ** -0.25
+    table[0, layout.LAM_SLOPE] = 6.0 * density * nu / width
+    table[0, layout.SMOOTH_FACTOR], table[0, layout.SMOOTH_SLOPE] = factor, 1.75 * factor
+    table[0, layout.WIDTH_OVER_NU], table[0, layout.DENSITY] = width / nu, density
+    out = wp.zeros((2, velocity.size), dtype=wp.float64, device="cpu")
+    code = {"laminar": 1, "smooth": 2, "yade_natural_log": 3}[law]
+    wp.launch(_wall_terms, dim=velocity.size, device="cpu", inputs=[
+        wp.array(velocity, dtype=wp.float64, device="cpu"), code, wp.array(table, dtype=wp.float64, device="cpu"), out])
+    tau, slope = out.numpy()
+    want_tau, want_slope = wall_shear_stress(velocity, law, width, density, nu)
+    for got, want in ((tau, want_tau), (slope, want_slope)):
+        assert np.all(np.abs(got - want) <= 1e-13 * np.maximum(np.abs(want), 1e-300)), law
+    reynolds = speeds * width / nu
+    assert reynolds[1] < 5.0 < 894.0 < reynolds[-1]  # the frozen range and the crossover are inside
+
+
+@wp.kernel
 def _solve_systems(scene_i: wp.array2d(dtype=wp.int32), work: wp.array2d(dtype=wp.float64),
                    info: wp.array(dtype=wp.int32)):
     s = wp.tid()
