@@ -165,9 +165,9 @@ def grain_terms_kernel(drag_law: str):
 
     terms[0..2, n] = w_lo F, w_lo^2 dF/dU, w_lo w_hi dF/dU (0 unless it spans two layers) of grain order_lo[n]
     (n < touching); terms[3..4, m] = w_hi F, w_hi^2 dF/dU of grain order_hi[m], m = n - touching; F = a C_D H |w|
-    w_x / (L dy W) at the extended velocity (eq 10).  touching = touching_counts[total]: the count setup_grains made
-    on the device, so that a launch of a thread per grain and share (2 N, a fixed size) can be recorded in a graph;
-    the places n >= 2 touching do nothing."""
+    w_x / (L dy W) at the extended velocity (eq 10).  touching = touching_counts[scene_count]: the count that
+    setup_grains made on the device, so that a launch of a thread per grain and share (2 N, a fixed size) can be
+    recorded in a graph; the places n >= 2 touching do nothing."""
     kernel = _GRAIN_TERMS.get(drag_law)
     if kernel is not None:
         return kernel
@@ -180,10 +180,10 @@ def grain_terms_kernel(drag_law: str):
                     factor: wp.array(dtype=wp.float64), pair: wp.array(dtype=wp.int32),
                     grain_scene: wp.array(dtype=wp.int32), table: wp.array2d(dtype=wp.float64),
                     order_lo: wp.array(dtype=wp.int32), order_hi: wp.array(dtype=wp.int32),
-                    touching_counts: wp.array(dtype=wp.int32), total: int, jacobian: int,
+                    touching_counts: wp.array(dtype=wp.int32), scene_count: int, jacobian: int,
                     terms: wp.array2d(dtype=wp.float64)):
         n = wp.tid()
-        touching = touching_counts[total]
+        touching = touching_counts[scene_count]
         if n >= 2 * touching:
             return
         lower = n < touching

@@ -212,10 +212,9 @@ def test_solve_blocks_is_each_block_alone():
         offset += sizes[k]
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.data())
-def test_random_batches(data):
-    """Hypothesis: random batches of scenes (options, sizes, grains, starts) match their scalar solves."""
+def draw_problems(data) -> list:
+    """Hypothesis: a random batch of 1-6 scenes (drag law, above_surface, options, hindrance, iteration limits,
+    sizes, grain counts, starts, grain speeds)."""
     drag_law = data.draw(st.sampled_from(DRAG_LAWS))
     above_surface = data.draw(st.sampled_from(["dry", "submerged"]))
     seed = data.draw(st.integers(0, 2**32 - 1))
@@ -229,6 +228,14 @@ def test_random_batches(data):
         problems.append(scene(rng, data.draw(st.integers(0, 400)), data.draw(st.integers(1, 45)), drag_law,
                               above_surface, data.draw(st.sampled_from(["none", "zero", "good", "rough"])),
                               speed=data.draw(st.sampled_from([0.0, 0.4])), **options))
+    return problems
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.data())
+def test_random_batches(data):
+    """Hypothesis: random batches of scenes (options, sizes, grains, starts) match their scalar solves."""
+    problems = draw_problems(data)
     raise_on_failure = data.draw(st.booleans())
     batch = solve_fluid_batch(problems, raise_on_failure=raise_on_failure, return_exceptions=True)
     assert_scalar_identical(problems, batch, raise_on_failure)

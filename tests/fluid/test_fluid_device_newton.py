@@ -19,7 +19,7 @@ import warp as wp
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from fluid_cases import make_params
-from test_fluid_batched import OPTIONS, scene
+from test_fluid_batched import OPTIONS, draw_problems, scene
 
 import warpflow.fluid.device_grains as device_grains
 import warpflow.fluid.device_newton as device_newton
@@ -154,19 +154,9 @@ def test_reused_state_leaves_nothing_behind(newton):
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(data=st.data())
 def test_random_batches(newton, data):
-    """Hypothesis: random batches (options, sizes, grain counts, starts, iteration limits, raise or not) give the
-    host solve's results, as the batched host solve's own hypothesis test does."""
-    drag_law = data.draw(st.sampled_from(DRAG_LAWS))
-    above_surface = data.draw(st.sampled_from(["dry", "submerged"]))
-    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
-    problems = []
-    for _ in range(data.draw(st.integers(1, 6))):
-        options = dict(data.draw(st.sampled_from(OPTIONS)))
-        if data.draw(st.booleans()):
-            options["max_iterations"] = data.draw(st.integers(1, 4))
-        problems.append(scene(rng, data.draw(st.integers(0, 400)), data.draw(st.integers(1, 45)), drag_law,
-                              above_surface, data.draw(st.sampled_from(["none", "zero", "good", "rough"])),
-                              speed=data.draw(st.sampled_from([0.0, 0.4])), **options))
+    """Hypothesis: the batched host solve's random batches (options, hindrance, sizes, grain counts, starts,
+    iteration limits; raise or not) give the host solve's results."""
+    problems = draw_problems(data)
     raise_on_failure = data.draw(st.booleans())
     got = solve_fluid_batch(problems, raise_on_failure=raise_on_failure, return_exceptions=True, device="cpu")
     assert_like_host(problems, got, raise_on_failure)

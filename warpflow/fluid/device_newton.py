@@ -39,7 +39,6 @@ from warpflow.fluid.solver import (
     iteration_limit_failure,
     singular_failure,
 )
-from warpflow.fluid.walls import DEAN_COEFFICIENT
 from warpflow.kernels import fluid_newton as kernels
 from warpflow.kernels import fluid_residual as layout
 
@@ -55,21 +54,22 @@ def round_limit(params) -> int:
     return 3 + params.max_iterations * (kernels.BISECTION_LIMIT + 1) + 1
 
 
-#: The failure of each status code (solver._solve_problem's words; scipy's solve_banded errors).
-_FAILURES = {
-    kernels.ITERATION_LIMIT: None,  # iteration_limit_failure(params)
-    kernels.SINGULAR: singular_failure(np.linalg.LinAlgError("singular matrix")),
-    kernels.NONFINITE_SYSTEM: singular_failure(ValueError("array must not contain infs or NaNs")),
-    kernels.NONFINITE_STEP: NON_FINITE_STEP,
-    kernels.LINE_SEARCH: LINE_SEARCH_FAILURE,
-    kernels.ROUNDS_EXCEEDED: None,  # rounds_failure(params)
-}
-
-
 def rounds_failure(params) -> str:
     """What failed when a scene ran past :func:`round_limit` (cannot happen unless the state machine is wrong)."""
     return (f"the device solve's loop ran past its bound of {round_limit(params)} rounds (an error of "
-            f"warpflow.kernels.fluid_newton, not of the inputs: please report it; GRAIN_PASS = 'host' solves on the host)")
+            f"warpflow.kernels.fluid_newton, not of the inputs: please report it; GRAIN_PASS = 'host' solves on "
+            f"the host)")
+
+
+#: The failure of each status code, of the scene's params (solver._solve_problem's words; solve_banded's errors).
+_FAILURES = {
+    kernels.ITERATION_LIMIT: iteration_limit_failure,
+    kernels.SINGULAR: lambda params: singular_failure(np.linalg.LinAlgError("singular matrix")),
+    kernels.NONFINITE_SYSTEM: lambda params: singular_failure(ValueError("array must not contain infs or NaNs")),
+    kernels.NONFINITE_STEP: lambda params: NON_FINITE_STEP,
+    kernels.LINE_SEARCH: lambda params: LINE_SEARCH_FAILURE,
+    kernels.ROUNDS_EXCEEDED: rounds_failure,
+}
 
 
 class _Buffers:
@@ -121,20 +121,17 @@ def _scene_tables(problem, initial):
     ints[:, layout.DRY] = problem.particle_count == 0
     ints[:, layout.ROUND_LIMIT] = [round_limit(p) for p in params]
     floats = np.zeros((count, layout.SCENE_FLOATS))
-    columns = zip(*[(p.layer_height, p.driving_force, p.depth, p.tolerance, p.density, p.kinematic_viscosity, p.width)
-                    for p in params])
-    dy, driving, depth, tolerance, density, nu, width = (np.array(c, dtype=np.float64) for c in columns)
-    # the Python-float arithmetic of solve_fluid and walls.wall_shear_stress, elementwise (the same roundings)
-    floats[:, layout.DY], floats[:, layout.DY2] = dy, dy**2
-    largest = np.maximum(np.maximum.reduceat(np.abs(L["driving"]), problem.lay_off),
-                         np.maximum.reduceat(np.abs(L["source"]), problem.lay_off))
-    floats[:, layout.HOST_SCALE] = np.maximum(np.abs(driving), largest)
-    floats[:, layout.DEPTH], floats[:, layout.TOLERANCE] = depth, tolerance
-    floats[:, layout.LAM_SLOPE] = 6.0 * density * nu / width
-    factor = np.array([0.5 * DEAN_COEFFICIENT * p.density * (p.width / p.kinematic_viscosity) ** -0.25
-                       for p in params])
-    floats[:, layout.SMOOTH_FACTOR], floats[:, layout.SMOOTH_SLOPE] = factor, 1.75 * factor
-    floats[:, layout.WIDTH_OVER_NU], floats[:, layout.DENSITY] = width / nu, density
+    first = problem.lay_off  # each scene's first layer: its per-scene values in the layers' arrays
+    driving = np.array([p.driving_force for p in params])
+    floats[:, layout.DY], floats[:, layout.DY2] = problem.scene["dy"], L["dy2"][first]
+    floats[:, layout.HOST_SCALE] = np.maximum(np.abs(driving), np.maximum(problem.segment_max(np.abs(L["driving"])),
+                                                                          problem.segment_max(np.abs(L["source"]))))
+    floats[:, layout.DEPTH] = [p.depth for p in params]
+    floats[:, layout.TOLERANCE] = [p.tolerance for p in params]
+    for column, name in ((layout.LAM_SLOPE, "lam_slope"), (layout.SMOOTH_FACTOR, "smooth_factor"),
+                         (layout.SMOOTH_SLOPE, "smooth_slope"), (layout.WIDTH_OVER_NU, "width_over_nu"),
+                         (layout.DENSITY, "density")):
+        floats[:, column] = L[name][first]  # walls.wall_shear_stress's constants (BatchProblem's)
     return ints, floats
 
 
@@ -269,8 +266,8 @@ def _results(problem, out, layers, faces, length, raise_on_failure) -> list:
     state_i = table[:, kernels.STATE_FLOATS:kernels.STATE_FLOATS + kernels.STATE_INTS].astype(np.int64)
     history = table[:, kernels.STATE_FLOATS + kernels.STATE_INTS:][:, :length]
     steps = table[:, kernels.STATE_FLOATS + kernels.STATE_INTS + length:]
-    particle_stress = _integrals_from_surface(-reaction, problem)
-    wall_stress = _integrals_from_surface(sink, problem)
+    particle_stress = problem.integral_from_surface(-reaction)
+    wall_stress = problem.integral_from_surface(sink)
     results = []
     for s, (p, lay) in enumerate(zip(params, problem.scene_slices)):
         status = int(state_i[s, kernels.STATUS])
@@ -291,14 +288,12 @@ def _results(problem, out, layers, faces, length, raise_on_failure) -> list:
             if converged:
                 message = converged_message(taken, norm, target)
             else:
-                failure = _FAILURES[status] or (rounds_failure(p) if status == kernels.ROUNDS_EXCEEDED
-                                                 else iteration_limit_failure(p))
-                message = failure_message(p, failure, taken, norm, residual_scale, target,
+                message = failure_message(p, _FAILURES[status](p), taken, norm, residual_scale, target,
                                           float(state_f[s, kernels.SMALLEST]), trace)
                 if raise_on_failure:
                     results.append(FluidConvergenceError(message))
                     continue
-        face = slice(int(problem.face_off[s]), int(problem.face_off[s]) + p.layer_count + 1)
+        face = problem.scene_faces(s)
         results.append(FluidSolution(
             velocity=readonly(velocity[lay].copy()),
             fluid_stress=readonly(stress[face].copy()),
@@ -314,17 +309,3 @@ def _results(problem, out, layers, faces, length, raise_on_failure) -> list:
         ))
     return results
 
-
-def _integrals_from_surface(per_volume: np.ndarray, problem) -> np.ndarray:
-    """solver._integral_from_surface of each scene's layers at its faces (the faces' layout): the same running sums
-    from the surface, row by row of a padded array (a scene's numbers do not depend on its batch)."""
-    count, M = problem.count, problem.layer_count
-    width = int(M.max()) + 1
-    padded = np.zeros((count, width))
-    j = problem.layer["j"]
-    padded[problem.lay_scene, M[problem.lay_scene] - 1 - j] = per_volume  # each row from the surface down
-    running = np.cumsum(padded, axis=1)
-    dy = np.array([p.layer_height for p in problem.params])
-    out = np.zeros(problem.face["f"].size)
-    out[problem.ext - 1] = (running[problem.lay_scene, M[problem.lay_scene] - 1 - j] * dy[problem.lay_scene])
-    return out

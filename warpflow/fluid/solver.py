@@ -247,24 +247,18 @@ def solve_fluid(params: FluidParams, particle_y, particle_u, particle_v, concent
         raise ValueError(f"params: must be a FluidParams, got {type(params).__name__}")
     if device is None:
         problem = FluidProblem(params, particle_y, particle_u, particle_v, concentration, source)
-    elif _newton_on_device(device):
-        return _solve_on_device(params, particle_y, particle_u, particle_v, concentration, initial_velocity, source,
-                                raise_on_failure, device)
     else:
-        from warpflow.fluid.device_grains import scalar_problem
+        from warpflow.fluid.device_grains import newton_on_device, scalar_problem
 
+        if newton_on_device(device):
+            return _solve_on_device(params, particle_y, particle_u, particle_v, concentration, initial_velocity,
+                                    source, raise_on_failure, device)
         problem = scalar_problem(params, particle_y, particle_u, particle_v, concentration, source, device)
     try:
         return _solve_problem(problem, params, initial_velocity, raise_on_failure)
     finally:
         if device is not None:
             problem.release()  # the device buffers go back to their pool
-
-
-def _newton_on_device(device) -> bool:
-    from warpflow.fluid.device_grains import newton_on_device
-
-    return newton_on_device(device)
 
 
 def _solve_on_device(params, particle_y, particle_u, particle_v, concentration, initial_velocity, source,
